@@ -1,0 +1,530 @@
+"""Event-driven reference integrator: the executable form of MODEL.md.
+
+Clarity first. One instance is integrated forcing period by forcing period. Inside a
+period the active mode's closed-form segment (``wedgemc.model.segments``) is evaluated
+on a detection grid; every step is searched for the mode's events (impact in FREE;
+zero velocity and separation in STICK) by :func:`~wedgemc.reference.roots.first_downward_crossing`,
+and STUCK releases are solved analytically. At each event the transition rules of
+MODEL.md §3-§5 pick the next mode, and a new segment is anchored at the event state,
+so integration is exact between events and no error accumulates.
+
+Time is kept as (period index j, local time s in [0, T)) with ``t = t0 + j T + s``: the
+forcing phase is then ``Omega t0 + Omega s`` exactly, whatever j, and short chatter
+intervals late in a long run keep full precision.
+
+Nothing in here raises for a bad trajectory: divergence and an exhausted event budget
+become flags that the classifier turns into statuses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+from wedgemc.model.coefficients import Coefficients
+from wedgemc.model.initial import InitialState, contact_tolerance
+from wedgemc.model.params import Parameters
+from wedgemc.model.segments import Segment
+from wedgemc.reference.records import LABEL_PENDING, EventRecord, MappingRecord, Piece, ReferenceRun
+from wedgemc.reference.roots import ROOT_RTOL, ROOT_XTOL, first_downward_crossing, next_cosine_crossing
+from wedgemc.settings import IntegrateSettings
+from wedgemc.status import EventKind, Mode
+
+#: Event functions must move this far (times the problem scale) past zero right after
+#: the event that anchored the segment; it only guards against round-off re-triggering.
+EVENT_EPS = 1e-12
+#: |x| beyond this many length scales counts as divergence.
+DIVERGENCE_BOUND = 1e6
+#: Periods integrated past the window, at most, to learn how the last mapping ends.
+CLOSING_PERIODS = 2
+#: Gauss-Legendre nodes on [-1, 1] for the friction-work quadrature of one step.
+_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(6)
+
+
+def detection_step(params: Parameters, coefficients: Coefficients, steps_per_period: int) -> tuple[float, int]:
+    """Detection step ``h`` and steps per period actually used.
+
+    ``T / steps_per_period``, refined by an integer factor so that ``h`` stays below 1/16
+    of the fastest natural period (low ``Omega`` would otherwise skip whole oscillations).
+    """
+    period = params.period
+    limit = 2.0 * math.pi / (16.0 * coefficients.fastest_rate)
+    factor = max(1, math.ceil((period / steps_per_period) / limit))
+    steps = steps_per_period * factor
+    return period / steps, steps
+
+
+def candidate_steps(values: np.ndarray, slopes: np.ndarray) -> np.ndarray:
+    """Steps that may hold a downward crossing: the end value is negative or F turns."""
+    return np.nonzero((values[1:] < 0.0) | (slopes[:-1] * slopes[1:] < 0.0))[0]
+
+
+class ReferenceIntegrator:
+    """Integrate one instance; see :func:`integrate_reference` for the public entry."""
+
+    def __init__(self, params: Parameters, initial: InitialState, settings: IntegrateSettings,
+                 keep_pieces_from: float | None = None) -> None:
+        self.p = params
+        self.co = Coefficients.from_params(params)
+        self.initial = initial
+        self.settings = settings
+        self.T = params.period
+        self.omega = params.Omega
+        self.base_phase = math.fmod(params.Omega * initial.t0, 2.0 * math.pi)
+        self.h, self.n_steps = detection_step(params, self.co, settings.steps_per_period)
+        self.tol_v = settings.v_stick_tol
+        self.eps_z = EVENT_EPS * self.co.length_scale
+        self.eps_v = EVENT_EPS * self.co.velocity_scale
+        self.eps_g = EVENT_EPS * self.co.acceleration_scale
+        self.bound = DIVERGENCE_BOUND * self.co.length_scale
+        self.keep_pieces_from = keep_pieces_from
+        self.friction_factor = params.mu * math.cos(params.theta)
+        R = settings.record_periods
+        self.run = ReferenceRun(
+            params=params, settings=settings, period=self.T,
+            t_ref=initial.t0 + settings.transient_periods * self.T, detection_step=self.h,
+            strobe_mode=np.zeros(R + 1, dtype=np.int64), strobe_state=np.zeros((R + 1, 4)),
+            stuck_time=np.zeros(R), stick_time=np.zeros(R), impacts=np.zeros(R),
+            friction_work_up=np.zeros(R), friction_work_down=np.zeros(R),
+        )
+        # Mutable integration state.
+        self.mode = Mode.FREE
+        self.direction = 0
+        self.x1 = self.y1 = self.x2 = self.y2 = 0.0
+        self.j = 0  # forcing-period index
+        self.s = 0.0  # local time in the period
+        self.events_this_period = 0
+        self.closing = False  # past the window, only to close the last mapping
+        self.window_start_mapping = -1  # index of the mapping in force at t_ref
+
+    # ------------------------------------------------------------------ helpers
+    def time(self, s: float | None = None) -> float:
+        return self.initial.t0 + self.j * self.T + (self.s if s is None else s)
+
+    def phase(self, s: float | None = None) -> float:
+        return self.base_phase + self.omega * (self.s if s is None else s)
+
+    @property
+    def in_window(self) -> bool:
+        first = self.settings.transient_periods
+        return first <= self.j < first + self.settings.record_periods
+
+    @property
+    def window_index(self) -> int:
+        return self.j - self.settings.transient_periods
+
+    def current_mapping(self) -> MappingRecord:
+        return self.run.mappings[-1]
+
+    def start_mapping(self, label: int, start_kind: str) -> int:
+        if self.closing:
+            return len(self.run.mappings) - 1
+        self.run.mappings.append(MappingRecord(
+            label=label, mode=self.mode, direction=self.direction, start_kind=start_kind,
+            t_start=self.time(), period_index=self.j))
+        return len(self.run.mappings) - 1
+
+    def close_stick_mapping(self, ended_by: EventKind) -> None:
+        """Give the STICK mapping that just ended its label (MODEL.md §6)."""
+        mapping = self.current_mapping()
+        if mapping.mode != Mode.STICK or mapping.label != LABEL_PENDING:
+            return
+        if mapping.direction > 0:
+            mapping.label = 1 if ended_by == EventKind.ZERO_VELOCITY else 3
+        elif ended_by == EventKind.SEPARATION:
+            mapping.label = 7
+        else:
+            mapping.label = 6 if mapping.start_kind == "capture" else 2
+
+    def record_event(self, kind: EventKind, mapping_index: int, normal: float = 0.0,
+                     y1_pre: float = math.nan, y2_pre: float = math.nan) -> None:
+        self.events_this_period += 1
+        self.run.total_events += 1
+        if self.events_this_period > self.settings.max_events_per_period:
+            self.run.event_overflow = True
+        if kind == EventKind.IMPACT and self.in_window:
+            self.run.impacts[self.window_index] += 1
+        if self.in_window and not self.closing:
+            self.run.events.append(EventRecord(
+                t=self.time(), period_index=self.j, phase=math.fmod(self.phase(), 2.0 * math.pi),
+                kind=kind, mapping_index=mapping_index, x1=self.x1, y1=self.y1, x2=self.x2,
+                y2=self.y2, normal_force=normal, y1_pre=y1_pre, y2_pre=y2_pre))
+
+    def keep_piece(self, piece: Piece) -> None:
+        if self.keep_pieces_from is not None and piece.t_end >= self.keep_pieces_from and not self.closing:
+            self.run.pieces.append(piece)
+
+    def observe(self, x1: float, accel1: float) -> None:
+        """Window extremes of the bolster displacement and acceleration."""
+        if self.in_window and not self.closing:
+            run = self.run
+            run.x1_min = min(run.x1_min, x1)
+            run.x1_max = max(run.x1_max, x1)
+            run.accel1_min = min(run.accel1_min, accel1)
+            run.accel1_max = max(run.accel1_max, accel1)
+
+    def check_divergence(self) -> None:
+        values = (self.x1, self.y1, self.x2, self.y2)
+        if not all(math.isfinite(v) for v in values) or max(abs(self.x1), abs(self.x2)) > self.bound:
+            self.run.diverged = True
+
+    # ------------------------------------------------------------- transitions
+    def zero_velocity_decision(self, x: float) -> int:
+        """+1 (move up), -1 (move down) or 0 (STUCK) at a state with y = 0 (MODEL.md §4)."""
+        f_up, f_down = self.co.zero_velocity_accelerations(x, math.cos(self.phase()))
+        if f_up > 0.0:
+            return +1
+        if f_down < 0.0:
+            return -1
+        return 0
+
+    def enter_contact(self, x: float, y: float, start_kind: str) -> int:
+        """Join the bodies at ``x`` with common velocity ``y``; returns the new mapping index."""
+        self.x1 = self.x2 = x
+        if abs(y) < self.tol_v:
+            decision, y = self.zero_velocity_decision(x), 0.0
+        elif y < 0.0 and self.co.self_locking:
+            # Self-locking wedges cannot slide down: stuck at once (MODEL.md §4).
+            decision, y = self.zero_velocity_decision(x), 0.0
+        else:
+            decision = 1 if y > 0.0 else -1
+        self.y1 = self.y2 = y
+        if decision == 0:
+            self.mode, self.direction = Mode.STUCK, 0
+            return self.start_mapping(0, start_kind)
+        self.mode, self.direction = Mode.STICK, decision
+        return self.start_mapping(LABEL_PENDING, start_kind)
+
+    def contact_normal(self) -> float:
+        cos_phase = math.cos(self.phase())
+        if self.mode == Mode.STUCK:
+            return self.co.stuck_normal_force(self.x1, cos_phase)
+        if self.mode == Mode.STICK:
+            return self.co.normal_force(self.direction, self.x1, self.y1, cos_phase)
+        return 0.0
+
+    def impact(self) -> None:
+        """Impact law, then capture if the rebound is below ``v_stick_tol`` (MODEL.md §3)."""
+        y1_pre, y2_pre = self.y1, self.y2
+        y1, y2 = self.co.apply_impact(y1_pre, y2_pre)
+        x = self.x1
+        common = self.co.common_velocity(y1, y2)
+        captured = (abs(y1 - y2) < self.tol_v
+                    and self.co.separation_value(x, common, math.cos(self.phase())) < 0.0)
+        if not captured:
+            self.y1, self.y2 = y1, y2
+            index = self.start_mapping(5, "impact")
+            self.record_event(EventKind.IMPACT, index, 0.0, y1_pre, y2_pre)
+            return
+        index = self.enter_contact(x, common, "capture")
+        joined_velocity = self.y1
+        # The impact is listed with its post-impact velocities, the capture with the joined one.
+        self.y1, self.y2 = y1, y2
+        self.record_event(EventKind.IMPACT, index, 0.0, y1_pre, y2_pre)
+        self.y1 = self.y2 = joined_velocity
+        self.record_event(EventKind.CAPTURE, index, self.contact_normal())
+
+    def separate(self) -> None:
+        """Contact ends (N reaches 0): FREE with equal positions and velocities."""
+        self.close_stick_mapping(EventKind.SEPARATION)
+        self.mode, self.direction = Mode.FREE, 0
+        index = self.start_mapping(4, "separation")
+        self.record_event(EventKind.SEPARATION, index, 0.0)
+
+    def zero_velocity(self) -> None:
+        """STICK reached y = 0: the zero-velocity rule picks up, down or STUCK."""
+        self.close_stick_mapping(EventKind.ZERO_VELOCITY)
+        index = self.enter_contact(self.x1, 0.0, "zero_velocity")
+        self.record_event(EventKind.ZERO_VELOCITY, index, self.contact_normal())
+
+    def release(self, direction: int) -> None:
+        """STUCK ends: STICK from rest in ``direction``."""
+        self.mode, self.direction = Mode.STICK, direction
+        self.y1 = self.y2 = 0.0
+        index = self.start_mapping(LABEL_PENDING, "release")
+        self.record_event(EventKind.RELEASE, index, self.contact_normal())
+
+    def start(self) -> None:
+        """Read the initial state (MODEL.md §9)."""
+        init = self.initial
+        self.x1, self.y1, self.x2, self.y2 = init.x1, init.y1, init.x2, init.y2
+        z, v = init.x1 - init.x2, init.y1 - init.y2
+        in_contact = abs(z) <= contact_tolerance(self.p)
+        if init.mode == "stick" or (init.mode == "auto" and in_contact):
+            self.x2 = self.x1
+        common = self.co.common_velocity(self.y1, self.y2)
+        sticks = self.co.separation_value(self.x1, common, math.cos(self.phase())) < 0.0
+        if init.mode == "stick" or (init.mode == "auto" and in_contact and abs(v) < self.tol_v and sticks):
+            self.enter_contact(self.x1, common, "initial")
+            return
+        self.mode, self.direction = Mode.FREE, 0
+        self.start_mapping(4, "initial")
+        if init.mode == "auto" and in_contact and v <= -self.tol_v:
+            self.impact()
+
+    # --------------------------------------------------------------- main loop
+    def integrate(self) -> ReferenceRun:
+        settings = self.settings
+        first, R = settings.transient_periods, settings.record_periods
+        self.start()
+        end = first + R
+        self.j = 0
+        while True:
+            if self.j == first:
+                self.record_strobe(0)
+                self.window_start_mapping = len(self.run.mappings) - 1
+            if self.j >= end:
+                self.closing = True
+                if self.current_mapping().label != LABEL_PENDING or self.j >= end + CLOSING_PERIODS:
+                    break
+            self.events_this_period = 0
+            self.s = 0.0
+            self.integrate_period()
+            if self.run.diverged or self.run.event_overflow:
+                break
+            if self.closing and self.current_mapping().label != LABEL_PENDING:
+                break
+            self.j += 1
+            self.s = 0.0
+            if first <= self.j <= end and not self.closing:
+                self.record_strobe(self.j - first)
+        self.resolve_pending_labels()
+        return self.run
+
+    def resolve_pending_labels(self) -> None:
+        run = self.run
+        for mapping in run.mappings:
+            if mapping.label == LABEL_PENDING:  # never ended: name it by how it was moving
+                mapping.label = 1 if mapping.direction > 0 else (6 if mapping.start_kind == "capture" else 2)
+        if self.window_start_mapping >= 0:
+            run.label_at_window_start = run.mappings[self.window_start_mapping].label
+
+    def record_strobe(self, n: int) -> None:
+        self.run.strobe_mode[n] = int(self.mode)
+        self.run.strobe_state[n] = (self.x1, self.y1, self.x2, self.y2)
+
+    def integrate_period(self) -> None:
+        """Advance from the current local time to the end of the forcing period."""
+        while self.s < self.T:
+            if self.mode == Mode.FREE:
+                self.advance_free()
+            elif self.mode == Mode.STICK:
+                self.advance_stick()
+            else:
+                self.advance_stuck()
+            self.check_divergence()
+            if self.run.diverged or self.run.event_overflow:
+                return
+            if self.closing and self.current_mapping().label != LABEL_PENDING:
+                return
+
+    def grid_after(self, s_anchor: float) -> np.ndarray:
+        """Local times of the detection grid points after ``s_anchor``, ending exactly at T."""
+        first = math.floor(s_anchor / self.h) + 1
+        grid = np.arange(first, self.n_steps + 1, dtype=float) * self.h
+        if len(grid) == 0:
+            grid = np.array([self.T])
+        grid[-1] = self.T
+        return grid[grid > s_anchor]
+
+    # ------------------------------------------------------------------- FREE
+    def advance_free(self) -> None:
+        s_anchor, phase0 = self.s, self.phase()
+        co = self.co
+        bolster = Segment(*co.bolster, self.omega, phase0, self.x1, self.y1)
+        wedge = Segment(*co.wedge, self.omega, phase0, self.x2, self.y2)
+        taus = np.concatenate(([0.0], self.grid_after(s_anchor) - s_anchor))
+        x1s, v1s, a1s = bolster.states(taus)
+        x2s, v2s, a2s = wedge.states(taus)
+        gaps, gap_rates = x1s - x2s, v1s - v2s
+
+        def gap(tau: float) -> float:
+            return bolster.state(tau)[0] - wedge.state(tau)[0]
+
+        def gap_rate(tau: float) -> float:
+            return bolster.state(tau)[1] - wedge.state(tau)[1]
+
+        hit, tau_end = None, taus[-1]
+        for k in candidate_steps(gaps, gap_rates):
+            hit = first_downward_crossing(gap, gap_rate, taus[k], taus[k + 1], gaps[k], gaps[k + 1],
+                                          gap_rates[k], gap_rates[k + 1], -self.eps_z, k == 0)
+            if hit is not None:
+                tau_end = hit
+                break
+        self.track_free_extremes(bolster, taus, tau_end)
+        self.keep_piece(Piece(Mode.FREE, 0, self.time(s_anchor), self.time(s_anchor),
+                              self.time(s_anchor + tau_end), (bolster, wedge)))
+        x1, y1, _ = bolster.state(tau_end)
+        x2, y2, _ = wedge.state(tau_end)
+        self.s = s_anchor + tau_end if hit is not None else self.T
+        if hit is None:
+            self.x1, self.y1, self.x2, self.y2 = x1, y1, x2, y2
+            return
+        self.x1 = self.x2 = x1  # contact: z = 0 exactly
+        self.y1, self.y2 = y1, y2
+        self.impact()
+
+    def track_free_extremes(self, bolster: Segment, taus: np.ndarray, tau_end: float) -> None:
+        if self.in_window and not self.closing:
+            self.track_extremes(bolster.state, self.co.bolster, self.phase(), taus, tau_end)
+
+    def track_extremes(self, evaluate, dynamics, phase0: float, taus: np.ndarray, tau_end: float) -> None:
+        """Bolster displacement and acceleration extremes over ``[0, tau_end]`` of a segment.
+
+        Interior extremes lie where the velocity (for x1) or the jerk (for a1) changes
+        sign inside a detection step; they are located by Brent's method. The one-sided
+        values at both ends count too (accelerations jump at switching points).
+        """
+        def jerk(tau: float) -> float:
+            _, v, a = evaluate(tau)
+            return -dynamics.Q * self.omega * math.sin(phase0 + self.omega * tau) - dynamics.c * a - dynamics.k * v
+
+        points = np.append(taus[taus < tau_end], tau_end)
+        states = [evaluate(float(tau)) for tau in points]
+        jerks = [jerk(float(tau)) for tau in points]
+        for x, _, a in states:
+            self.observe(x, a)
+        for k in range(len(points) - 1):
+            left, right = float(points[k]), float(points[k + 1])
+            if states[k][1] * states[k + 1][1] < 0.0:
+                x, _, a = evaluate(brentq(lambda t: evaluate(t)[1], left, right, xtol=ROOT_XTOL, rtol=ROOT_RTOL))
+                self.observe(x, a)
+            if jerks[k] * jerks[k + 1] < 0.0:
+                x, _, a = evaluate(brentq(jerk, left, right, xtol=ROOT_XTOL, rtol=ROOT_RTOL))
+                self.observe(x, a)
+
+    # ------------------------------------------------------------------ STICK
+    def advance_stick(self) -> None:
+        s_anchor, phase0, direction = self.s, self.phase(), self.direction
+        co, omega = self.co, self.omega
+        dynamics = co.stick_dynamics(direction)
+        joined = Segment(*dynamics, omega, phase0, self.x1, self.y1)
+        taus = np.concatenate(([0.0], self.grid_after(s_anchor) - s_anchor))
+        xs, vs, accs = joined.states(taus)
+        gx, gy, g0, gq = co.separation
+        cos_phases = np.cos(phase0 + omega * taus)
+        sin_phases = np.sin(phase0 + omega * taus)
+        # Event functions written so that each event is a downward crossing (roots.py):
+        # zero velocity is s*y falling to 0; separation is -(a1f - a2f) falling to 0.
+        speed, speed_rate = direction * vs, direction * accs
+        hold = -(gx * xs + gy * vs + g0 + gq * cos_phases)
+        hold_rate = -(gx * vs + gy * accs - gq * omega * sin_phases)
+
+        def speed_fn(tau: float) -> float:
+            return direction * joined.state(tau)[1]
+
+        def speed_rate_fn(tau: float) -> float:
+            return direction * joined.state(tau)[2]
+
+        def hold_fn(tau: float) -> float:
+            x, v, _ = joined.state(tau)
+            return -(gx * x + gy * v + g0 + gq * math.cos(phase0 + omega * tau))
+
+        def hold_rate_fn(tau: float) -> float:
+            _, v, a = joined.state(tau)
+            return -(gx * v + gy * a - gq * omega * math.sin(phase0 + omega * tau))
+
+        event, tau_end = None, taus[-1]
+        for k in np.union1d(candidate_steps(speed, speed_rate), candidate_steps(hold, hold_rate)):
+            stop = first_downward_crossing(speed_fn, speed_rate_fn, taus[k], taus[k + 1], speed[k],
+                                           speed[k + 1], speed_rate[k], speed_rate[k + 1], -self.eps_v, k == 0)
+            part = first_downward_crossing(hold_fn, hold_rate_fn, taus[k], taus[k + 1], hold[k], hold[k + 1],
+                                           hold_rate[k], hold_rate[k + 1], -self.eps_g, k == 0)
+            if stop is not None or part is not None:
+                if part is not None and (stop is None or part <= stop):
+                    event, tau_end = EventKind.SEPARATION, part
+                else:
+                    event, tau_end = EventKind.ZERO_VELOCITY, stop
+                break
+        if self.in_window and not self.closing:
+            self.track_extremes(joined.state, dynamics, phase0, taus, tau_end)
+            self.accumulate_stick(joined, phase0, direction, taus, tau_end)
+        self.keep_piece(Piece(Mode.STICK, direction, self.time(s_anchor), self.time(s_anchor),
+                              self.time(s_anchor + tau_end), (joined,)))
+        x, y, _ = joined.state(tau_end)
+        self.s = s_anchor + tau_end if event is not None else self.T
+        self.x1 = self.x2 = x
+        self.y1 = self.y2 = y
+        if event == EventKind.SEPARATION:
+            self.separate()
+        elif event == EventKind.ZERO_VELOCITY:
+            self.y1 = self.y2 = 0.0
+            self.zero_velocity()
+
+    def accumulate_stick(self, joined: Segment, phase0: float, direction: int, taus: np.ndarray,
+                         tau_end: float) -> None:
+        """Stick time and friction work per wedge ``-mu cos(theta) * int N |y| dt`` (MODEL.md §4)."""
+        n = self.window_index
+        self.run.stick_time[n] += tau_end
+        points = np.append(taus[taus < tau_end], tau_end)
+        left, right = points[:-1], points[1:]
+        half = 0.5 * (right - left)
+        nodes = (0.5 * (left + right))[:, None] + half[:, None] * _GAUSS_NODES[None, :]
+        xs, vs, _ = joined.states(nodes.ravel())
+        gx, gy, g0, gq = self.co.separation
+        factor = self.co.normal_up if direction > 0 else self.co.normal_down
+        normal = factor * (gx * xs + gy * vs + g0 + gq * np.cos(phase0 + self.omega * nodes.ravel()))
+        normal, speed = normal.reshape(nodes.shape), np.abs(vs).reshape(nodes.shape)
+        work = -self.friction_factor * float(np.sum(half[:, None] * _GAUSS_WEIGHTS[None, :] * normal * speed))
+        if direction > 0:
+            self.run.friction_work_up[n] += work
+        else:
+            self.run.friction_work_down[n] += work
+
+    # ------------------------------------------------------------------ STUCK
+    def advance_stuck(self) -> None:
+        """Analytic STUCK phase: wait for a release or for N to vanish (MODEL.md §5)."""
+        s_anchor, x, phase_now = self.s, self.x1, self.phase()
+        co = self.co
+        up = co.stick_up
+        gx, _, g0, gq = co.separation
+        candidates = [(next_cosine_crossing(up.b - up.k * x, up.Q, phase_now, self.omega, True), +1)]
+        if co.stick_down is not None:
+            down = co.stick_down
+            candidates.append((next_cosine_crossing(down.b - down.k * x, down.Q, phase_now, self.omega, False), -1))
+        candidates.append((next_cosine_crossing(gx * x + g0, gq, phase_now, self.omega, True), 0))
+        tau, what = min(candidates, key=lambda item: item[0])
+        remaining = self.T - s_anchor
+        ends_here = tau < remaining
+        duration = tau if ends_here else remaining
+        if self.in_window and not self.closing:
+            n = self.window_index
+            self.run.stuck_time[n] += duration
+            self.run.stick_time[n] += duration
+            self.observe(x, 0.0)
+        self.keep_piece(Piece(Mode.STUCK, 0, self.time(s_anchor), self.time(s_anchor),
+                              self.time(s_anchor + duration), (), stuck_x=x))
+        if not ends_here:
+            self.s = self.T
+            return
+        self.s = s_anchor + tau
+        if what == 0:
+            self.separate()
+        else:
+            self.release(what)
+
+
+def integrate_reference(params: Parameters, initial: InitialState, settings: IntegrateSettings | None = None,
+                        keep_pieces_from: float | None = None) -> ReferenceRun:
+    """Integrate one instance with the reference integrator.
+
+    Parameters
+    ----------
+    params, initial
+        The instance (MODEL.md §1, §9).
+    settings
+        ``[integrate]`` settings (defaults when ``None``).
+    keep_pieces_from
+        Keep the closed-form pieces that end after this absolute time (for dense output
+        and figures); ``None`` keeps none.
+
+    Returns
+    -------
+    ReferenceRun
+        Stroboscopic states, per-period accumulators, window events and mappings, flags.
+    """
+    settings = settings or IntegrateSettings()
+    initial.check_against(params)
+    return ReferenceIntegrator(params, initial, settings, keep_pieces_from).integrate()
