@@ -1,0 +1,142 @@
+"""Command line: argument parsing, exit codes and printing — nothing else.
+
+Exit codes (INTERFACE.md): 0 success, 2 bad config or arguments (the message names the
+key, the bad value and what is allowed), 1 runtime failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from wedgemc import __version__
+from wedgemc.errors import ConfigError, WedgemcError
+
+EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits with 2 and a one-line message on bad arguments."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        sys.stderr.write(f"wedgemc: error: {message}\n")
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="wedgemc",
+        description="Where in parameter space a friction-wedge freight-car suspension gets stuck.",
+    )
+    parser.add_argument("--version", action="version", version=f"wedgemc {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    orbit = commands.add_parser("orbit", help="one instance in full: structure, events, figures")
+    orbit.add_argument("config", type=Path, help="TOML config ([model], [initial], [integrate], [classify])")
+    orbit.add_argument("--periods", type=int, default=None,
+                       help="forcing periods at the end of the window to sample and plot "
+                            "(default: two attractor periods, at least 2)")
+    orbit.add_argument("--engine", choices=("taichi", "reference"), default=None,
+                       help="integrator (default: taichi when available, else reference)")
+    orbit.add_argument("--output", type=Path, default=None, help="output folder (default runs/orbit-<name>)")
+    orbit.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    orbit.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    orbit.add_argument("--quiet", action="store_true", help="no progress output")
+
+    validate = commands.add_parser("validate", help="check a config and print the resolved study")
+    validate.add_argument("config", type=Path)
+    validate.add_argument("--json", action="store_true", help="print the resolved config as JSON")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``wedgemc`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    handlers = {"orbit": _orbit, "validate": _validate}
+    try:
+        return handlers[args.command](args)
+    except ConfigError as error:
+        print(f"wedgemc: config error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except WedgemcError as error:
+        print(f"wedgemc: error: {error}", file=sys.stderr)
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        print("wedgemc: interrupted", file=sys.stderr)
+        return EXIT_FAILURE
+    except Exception:  # a runtime failure: say so with the traceback, exit 1
+        traceback.print_exc()
+        return EXIT_FAILURE
+
+
+# --------------------------------------------------------------------- orbit
+def _orbit(args: argparse.Namespace) -> int:
+    from wedgemc.orbit_output import run_orbit_command
+
+    if args.periods is not None and args.periods < 1:
+        raise ConfigError("--periods", args.periods, "an integer >= 1")
+    result, folder, files = run_orbit_command(
+        args.config, periods=args.periods, engine=args.engine, output=args.output,
+        figures=not args.no_figures,
+    )
+    if args.json:
+        payload = result.to_json_dict()
+        payload["output"] = str(folder)
+        payload["files"] = [str(f) for f in files]
+        print(json.dumps(payload, indent=None))
+        return EXIT_OK
+    _print_orbit_summary(result, folder)
+    return EXIT_OK
+
+
+def _print_orbit_summary(result: Any, folder: Path) -> None:
+    s = result.summary
+    print(f"structure        {s['structure']}   (family {s['structure_family']})")
+    print(f"status           {s['status']}, period {s['period']}   [engine: {result.engine}]")
+    print(f"impacts/period   {s['n_impacts']:.6g}")
+    print(f"stuck fraction   {s['stuck_fraction']:.6f}    stick fraction {s['stick_fraction']:.6f}"
+          f"    stuck-prone {s['stuck_prone']}    self-locking {s['self_locking']}")
+    print(f"friction work    up {s['friction_work_up']:.6g}   down {s['friction_work_down']:.6g}"
+          "   (per wedge, per forcing period)")
+    print(f"bolster x1       [{s['x1_min']:.6g}, {s['x1_max']:.6g}]    "
+          f"accel1 [{s['accel1_min']:.6g}, {s['accel1_max']:.6g}]")
+    events = result.last_period_events()
+    print(f"\nswitching events of the last period ({len(events)}):")
+    if len(events):
+        table = events[["t", "phase", "event", "label", "x1", "y1", "x2", "y2", "N"]]
+        print(table.to_string(index=False, float_format=lambda v: f"{v:.10g}"))
+    print(f"\nwritten to {folder}")
+
+
+# ------------------------------------------------------------------ validate
+def _validate(args: argparse.Namespace) -> int:
+    from wedgemc.study.config import load_config
+
+    config = load_config(args.config)
+    resolved = config.resolved()
+    if args.json:
+        print(json.dumps(resolved, indent=2, default=str))
+        return EXIT_OK
+    print(f"{args.config}: valid (sha256 {config.sha256()[:16]}...)")
+    for table, values in resolved.items():
+        print(f"[{table}]")
+        if isinstance(values, dict):
+            for key, value in values.items():
+                print(f"  {key} = {value!r}")
+        else:
+            print(f"  {values!r}")
+    return EXIT_OK
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

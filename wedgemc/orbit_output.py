@@ -1,0 +1,78 @@
+"""``wedgemc orbit``: one config -> one simulated instance -> files on disk.
+
+Writes into the output folder: ``events.parquet`` (switching events of the record
+window), ``timeseries.parquet`` (dense samples of the plotted periods), ``summary.json``
+(the ``--json`` object) and the figures ``histories.png``, ``phase_planes.png`` and
+``friction_loop.png``. Files are written under a temporary name and renamed, so an
+interrupted run never leaves a truncated file behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pandas as pd
+
+from wedgemc.orbit import OrbitResult, simulate
+
+
+def default_engine() -> str:
+    """``taichi`` when the ensemble engine can be imported, else ``reference``."""
+    try:
+        import wedgemc.engine.single  # noqa: F401
+    except ImportError:
+        return "reference"
+    return "taichi"
+
+
+def run_orbit_command(config_path: Path, *, periods: int | None = None, engine: str | None = None,
+                      output: Path | None = None, figures: bool = True) -> tuple[OrbitResult, Path, list[Path]]:
+    """Load ``config_path``, simulate its ``[model]``/``[initial]`` instance and write the outputs.
+
+    Returns the result, the output folder and the files written.
+    """
+    from wedgemc.study.config import load_config
+
+    config = load_config(config_path)
+    engine = engine or default_engine()
+    result = simulate(config.params, config.initial, periods="auto" if periods is None else periods,
+                      engine=engine, integrate=config.integrate, classify=config.classify)
+    folder = Path(output) if output is not None else Path("runs") / f"orbit-{config.study.name}"
+    folder.mkdir(parents=True, exist_ok=True)
+    files = [
+        _write_parquet(result.events, folder / "events.parquet"),
+        _write_parquet(result.timeseries, folder / "timeseries.parquet"),
+        _write_text(json.dumps(result.to_json_dict(), indent=2), folder / "summary.json"),
+    ]
+    if figures:
+        from wedgemc.report.orbit_figures import write_orbit_figures
+
+        info = {"title": _title(result), "units": _units(config.model_table)}
+        shown = result.events[result.events["t"] >= result.timeseries["t"].min()]
+        files.extend(write_orbit_figures(result.timeseries, shown, info, folder))
+    return result, folder, files
+
+
+def _title(result: OrbitResult) -> str:
+    s = result.summary
+    return f"{s['structure']}   period {s['period']}   {s['status']}   (Omega = {result.params.Omega:g})"
+
+
+def _units(model_table: dict) -> str:
+    return "SI" if model_table.get("preset", "generic") == "field" else "dimensionless"
+
+
+def _write_parquet(frame: pd.DataFrame, path: Path) -> Path:
+    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    frame.to_parquet(temporary, index=False)
+    os.replace(temporary, path)
+    return path
+
+
+def _write_text(text: str, path: Path) -> Path:
+    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    temporary.write_text(text + "\n")
+    os.replace(temporary, path)
+    return path
