@@ -89,7 +89,7 @@ def static_equilibrium(params: Parameters) -> InitialState:
     """
     p = params
     x1 = (p.B0 - p.m1 * p.g) / (4 * p.k1)
-    x2 = -p.m2 * p.g / p.k2
+    x2 = 0.0 - p.m2 * p.g / p.k2  # 0.0 - ... avoids a -0.0 when g = 0
     if x1 - x2 >= -contact_tolerance(p):
         return InitialState(t0=0.0, x1=x1, y1=0.0, x2=x2, y2=0.0, mode="auto")
     x = (p.B0 - (p.m1 + 2 * p.m2) * p.g) / (4 * p.k1 + 2 * p.k2)
