@@ -13,6 +13,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numpy as np
+
 from wedgemc.model.params import Parameters
 
 
@@ -73,58 +75,23 @@ class Coefficients:
 
     @classmethod
     def from_params(cls, p: Parameters) -> "Coefficients":
-        """Derive all coefficients of ``p``."""
-        sin_t, cos_t = math.sin(p.theta), math.cos(p.theta)
-        bolster = Dynamics(p.r1 / p.m1, 4.0 * p.k1 / p.m1, (p.B0 - p.m1 * p.g) / p.m1, p.A0 / p.m1)
-        wedge = Dynamics(p.r2 / p.m2, p.k2 / p.m2, -p.g, 0.0)
-        self_locking = p.self_locking
+        """Derive all coefficients of ``p`` (one row of :func:`coefficient_table`)."""
+        t = {key: float(value) for key, value in coefficient_table(**p.as_dict()).items()}
+        self_locking = bool(t["self_locking"])
 
-        def stick(direction: int) -> tuple[Dynamics, float, float]:
-            wedge_factor = 2.0 * sin_t / (sin_t + direction * p.mu * cos_t)  # D_s
-            mass = p.m1 + wedge_factor * p.m2
-            dynamics = Dynamics(
-                (p.r1 + wedge_factor * p.r2) / mass,
-                (4.0 * p.k1 + wedge_factor * p.k2) / mass,
-                (p.B0 - mass * p.g) / mass,
-                p.A0 / mass,
-            )
-            weight = wedge_factor * p.m2 / mass
-            # N = m1 (a_s - a1f) / (2 sin theta) = -m1 w_s (a1f - a2f) / (2 sin theta)
-            return dynamics, weight, -p.m1 * weight / (2.0 * sin_t)
+        def dynamics(prefix: str) -> Dynamics:
+            return Dynamics(t[f"{prefix}_c"], t[f"{prefix}_k"], t[f"{prefix}_b"], t[f"{prefix}_Q"])
 
-        stick_up, weight_up, normal_up = stick(+1)
-        if self_locking:
-            stick_down, weight_down, normal_down = None, math.inf, -math.inf
-        else:
-            stick_down, weight_down, normal_down = stick(-1)
-
-        total = p.m1 + 2.0 * p.m2
-        impact = (
-            (p.m1 - 2.0 * p.m2 * p.e) / total,
-            2.0 * (1.0 + p.e) * p.m2 / total,
-            (1.0 + p.e) * p.m1 / total,
-            (2.0 * p.m2 - p.e * p.m1) / total,
-        )
-        separation = (
-            -4.0 * p.k1 / p.m1 + p.k2 / p.m2,
-            -p.r1 / p.m1 + p.r2 / p.m2,
-            p.B0 / p.m1,  # the -g of a1f and of a2f cancel
-            p.A0 / p.m1,
-        )
-        rates = [p.Omega]
-        for dyn in (bolster, wedge, stick_up, stick_down):
-            if dyn is not None:
-                rates.append(math.sqrt(dyn.k) + dyn.c)
-        fastest = max(rates)
-        length = (abs(p.A0) + abs(p.B0) + (p.m1 + 2.0 * p.m2) * abs(p.g)) / (4.0 * p.k1)
-        if length == 0.0:
-            length = 1.0
         return cls(
-            params=p, bolster=bolster, wedge=wedge, stick_up=stick_up, stick_down=stick_down,
-            weight_up=weight_up, weight_down=weight_down, impact=impact, separation=separation,
-            normal_up=normal_up, normal_down=normal_down, self_locking=self_locking,
-            length_scale=length, velocity_scale=length * fastest,
-            acceleration_scale=length * fastest * fastest, fastest_rate=fastest,
+            params=p, bolster=dynamics("bolster"), wedge=dynamics("wedge"), stick_up=dynamics("up"),
+            stick_down=None if self_locking else dynamics("down"),
+            weight_up=t["weight_up"], weight_down=math.inf if self_locking else t["weight_down"],
+            impact=(t["I11"], t["I12"], t["I21"], t["I22"]),
+            separation=(t["sep_x"], t["sep_y"], t["sep_0"], t["sep_q"]),
+            normal_up=t["normal_up"], normal_down=-math.inf if self_locking else t["normal_down"],
+            self_locking=self_locking, length_scale=t["length_scale"],
+            velocity_scale=t["velocity_scale"], acceleration_scale=t["acceleration_scale"],
+            fastest_rate=t["fastest_rate"],
         )
 
     # ------------------------------------------------------------------ helpers
@@ -175,3 +142,56 @@ class Coefficients:
         """
         p = self.params
         return p.m2 * (acceleration - self.wedge.acceleration(x, y, cos_phase)) + normal * math.sin(p.theta)
+
+
+def coefficient_table(m1, m2, r1, r2, k1, k2, A0, B0, mu, theta, e, Omega, g) -> dict[str, np.ndarray]:
+    """All derived coefficients, element-wise over parameter arrays (MODEL.md §2-§4).
+
+    The single place where the model's formulas turn into numbers: :class:`Coefficients`
+    takes one row of it, the Taichi engine takes whole columns. Keys: ``{bolster, wedge,
+    up, down}_{c, k, b, Q}`` (the four linear dynamics; ``down_*`` are 0 for self-locking
+    rows), ``weight_up/down`` (``w_s``), ``normal_up/down`` (N per unit of ``a1f - a2f``),
+    ``I11 I12 I21 I22`` (impact law), ``sep_x sep_y sep_0 sep_q`` (``a1f - a2f`` at a
+    common state), ``self_locking`` (``tan theta <= mu``), the problem scales
+    ``length_scale velocity_scale acceleration_scale`` and ``fastest_rate``.
+    """
+    m1, m2, r1, r2, k1, k2, A0, B0, mu, theta, e, Omega, g = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (m1, m2, r1, r2, k1, k2, A0, B0, mu, theta, e, Omega, g)))
+    sin_t, cos_t = np.sin(theta), np.cos(theta)
+    self_locking = np.tan(theta) <= mu
+    out: dict[str, np.ndarray] = {
+        "bolster_c": r1 / m1, "bolster_k": 4.0 * k1 / m1, "bolster_b": (B0 - m1 * g) / m1, "bolster_Q": A0 / m1,
+        "wedge_c": r2 / m2, "wedge_k": k2 / m2, "wedge_b": -g + 0.0 * m2, "wedge_Q": 0.0 * m2,
+    }
+    for name, direction in (("up", 1.0), ("down", -1.0)):
+        denominator = sin_t + direction * mu * cos_t
+        valid = denominator > 0.0
+        wedge_factor = np.where(valid, 2.0 * sin_t / np.where(valid, denominator, 1.0), 0.0)  # D_s
+        mass = m1 + wedge_factor * m2
+        weight = wedge_factor * m2 / mass
+        keep = valid if name == "down" else np.ones_like(valid)
+        out[f"{name}_c"] = np.where(keep, (r1 + wedge_factor * r2) / mass, 0.0)
+        out[f"{name}_k"] = np.where(keep, (4.0 * k1 + wedge_factor * k2) / mass, 0.0)
+        out[f"{name}_b"] = np.where(keep, (B0 - mass * g) / mass, 0.0)
+        out[f"{name}_Q"] = np.where(keep, A0 / mass, 0.0)
+        out[f"weight_{name}"] = np.where(keep, weight, 0.0)
+        # N = m1 (a_s - a1f) / (2 sin theta) = -m1 w_s (a1f - a2f) / (2 sin theta)
+        out[f"normal_{name}"] = np.where(keep, -m1 * weight / (2.0 * sin_t), 0.0)
+    total = m1 + 2.0 * m2
+    out.update({
+        "I11": (m1 - 2.0 * m2 * e) / total, "I12": 2.0 * (1.0 + e) * m2 / total,
+        "I21": (1.0 + e) * m1 / total, "I22": (2.0 * m2 - e * m1) / total,
+        "sep_x": -4.0 * k1 / m1 + k2 / m2, "sep_y": -r1 / m1 + r2 / m2,
+        "sep_0": B0 / m1,  # the -g of a1f and of a2f cancel
+        "sep_q": A0 / m1,
+        "self_locking": self_locking,
+    })
+    rates = [Omega]
+    for name in ("bolster", "wedge", "up", "down"):
+        rates.append(np.sqrt(out[f"{name}_k"]) + out[f"{name}_c"])
+    fastest = np.maximum.reduce(rates)
+    length = (np.abs(A0) + np.abs(B0) + (m1 + 2.0 * m2) * np.abs(g)) / (4.0 * k1)
+    length = np.where(length == 0.0, 1.0, length)
+    out.update({"length_scale": length, "velocity_scale": length * fastest,
+                "acceleration_scale": length * fastest * fastest, "fastest_rate": fastest})
+    return out

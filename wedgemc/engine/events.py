@@ -1,0 +1,179 @@
+"""Taichi device functions: exact event location inside one detection step.
+
+The same algorithm as :mod:`wedgemc.reference.roots` (split the step at an extremum
+of the event function, then bracket the first downward crossing), with a safeguarded
+Newton iteration instead of Brent's method: the kernels know every derivative in
+closed form, so Newton converges quadratically and bisection guards the bracket.
+"""
+
+
+import taichi as ti
+
+from wedgemc.engine.closed_form import Segment, Vec2, event_function
+
+NO_ROOT = -1.0
+_MAX_ITERATIONS = 100
+_RELATIVE_XTOL = 4.0 * 2.220446049250313e-16
+
+
+@ti.func
+def _component(kind: ti.i32, order: ti.i32, seg_a: Segment, seg_b: Segment, direction: ti.f64,
+               gx: ti.f64, gy: ti.f64, g0: ti.f64, gq: ti.f64, tau: ti.f64) -> Vec2:
+    """(f, f') with f = F (order 0) or f = F' (order 1)."""
+    value = event_function(kind, seg_a, seg_b, direction, gx, gy, g0, gq, tau)
+    out = Vec2(value[0], value[1])
+    if order == 1:
+        out = Vec2(value[1], value[2])
+    return out
+
+
+@ti.func
+def find_root(kind: ti.i32, order: ti.i32, seg_a: Segment, seg_b: Segment, direction: ti.f64,
+              gx: ti.f64, gy: ti.f64, g0: ti.f64, gq: ti.f64, lo: ti.f64, hi: ti.f64) -> ti.f64:
+    """Root of F (order 0) or F' (order 1) in ``[lo, hi]`` by safeguarded Newton (rtsafe).
+
+    The end values are re-evaluated with the closed form; if round-off leaves no sign
+    change, the end nearer to zero is returned. Written as one loop with a single
+    evaluation site (iteration 0 evaluates ``lo``, 1 ``hi``, then the iterates): every
+    call site of an inlined Taichi function is compiled again, so this keeps the
+    kernel's compile time short.
+    """
+    result = lo
+    f_lo = 0.0
+    x_neg = lo  # end of the bracket where f < 0
+    x_pos = hi
+    x = lo
+    step_old = hi - lo
+    step = step_old
+    for iteration in range(_MAX_ITERATIONS + 2):
+        tau = x
+        if iteration == 1:
+            tau = hi
+        value = _component(kind, order, seg_a, seg_b, direction, gx, gy, g0, gq, tau)
+        f = value[0]
+        df = value[1]
+        if iteration == 0:
+            f_lo = f
+            if f == 0.0:
+                result = lo
+                break
+        elif iteration == 1:
+            if f == 0.0:
+                result = hi
+                break
+            if f_lo * f > 0.0:  # no sign change left by round-off: the end nearer zero
+                result = lo
+                if ti.abs(f) < ti.abs(f_lo):
+                    result = hi
+                break
+            if f_lo > 0.0:
+                x_neg = hi
+                x_pos = lo
+            x = 0.5 * (lo + hi)
+        else:
+            if f < 0.0:
+                x_neg = x
+            elif f > 0.0:
+                x_pos = x
+            else:
+                result = x
+                break
+            if (((x - x_pos) * df - f) * ((x - x_neg) * df - f) > 0.0) or (
+                    ti.abs(2.0 * f) > ti.abs(step_old * df)):
+                step_old = step
+                step = 0.5 * (x_pos - x_neg)
+                x = x_neg + step
+            else:
+                step_old = step
+                step = f / df
+                x -= step
+            result = x
+            if ti.abs(step) <= _RELATIVE_XTOL * ti.abs(x) + 1e-300:
+                break
+    return result
+
+
+@ti.func
+def first_downward_crossing(kind: ti.i32, seg_a: Segment, seg_b: Segment, direction: ti.f64,
+                            gx: ti.f64, gy: ti.f64, g0: ti.f64, gq: ti.f64, lo: ti.f64, hi: ti.f64,
+                            f_lo: ti.f64, f_hi: ti.f64, d_lo: ti.f64, d_hi: ti.f64,
+                            threshold_at_anchor: ti.f64, at_anchor: ti.i32) -> ti.f64:
+    """First time in ``[lo, hi]`` at which F falls through zero, or :data:`NO_ROOT`.
+
+    Mirrors ``wedgemc.reference.roots.first_downward_crossing``: F must fall below
+    ``threshold_at_anchor`` (= -eps) in the piece that starts at the segment's anchor.
+    Stage 0 finds the extremum of F (if F' changes sign) and picks the piece; stage 1
+    refines the crossing in it (one call site of :func:`find_root`, see there).
+    """
+    result = NO_ROOT
+    first_threshold = 0.0
+    if at_anchor != 0:
+        first_threshold = threshold_at_anchor
+    split = d_lo * d_hi < 0.0
+    search = 0
+    if split:
+        search = 1
+    order = 1
+    search_lo = lo
+    search_hi = hi
+    for stage in range(2):
+        found = lo
+        if search != 0:
+            found = find_root(kind, order, seg_a, seg_b, direction, gx, gy, g0, gq, search_lo, search_hi)
+        if stage == 0:
+            search = 0
+            order = 0
+            if split:
+                turn = found
+                f_turn = _component(kind, 0, seg_a, seg_b, direction, gx, gy, g0, gq, turn)[0]
+                if f_turn < first_threshold:
+                    result = lo
+                    if f_lo > 0.0:
+                        search = 1
+                        search_lo = lo
+                        search_hi = turn
+                elif f_hi < 0.0:
+                    result = turn
+                    if f_turn > 0.0:
+                        search = 1
+                        search_lo = turn
+                        search_hi = hi
+            elif f_hi < first_threshold:
+                result = lo
+                if f_lo > 0.0:
+                    search = 1
+                    search_lo = lo
+                    search_hi = hi
+        elif search != 0:
+            result = found
+    return result
+
+
+@ti.func
+def next_cosine_crossing(constant: ti.f64, amplitude: ti.f64, phase_now: ti.f64, om: ti.f64,
+                         upward: ti.i32) -> ti.f64:
+    """Time until ``constant + amplitude cos(phase_now + om tau)`` crosses zero (analytic stuck release).
+
+    Port of ``wedgemc.reference.roots.next_cosine_crossing``; ``inf`` is returned as 1e300.
+    """
+    sign = 1.0
+    if upward == 0:
+        sign = -1.0
+    c = sign * constant
+    q = sign * amplitude
+    two_pi = 6.283185307179586
+    result = 1e300
+    if c + q * ti.cos(phase_now) > 0.0:
+        result = 0.0
+    elif q != 0.0 and ti.abs(c) < ti.abs(q):
+        angle = ti.acos(-c / q)
+        psi = -angle
+        if q < 0.0:
+            psi = angle
+        delta = ti.math.mod(psi - phase_now, two_pi)
+        if delta < 0.0:
+            delta += two_pi
+        if delta > two_pi - 1e-10:
+            delta = 0.0
+        result = delta / om
+    return result

@@ -1,0 +1,132 @@
+"""Host-side packing of instance constants for the kernels (NumPy only, no Taichi).
+
+Each instance is one row of a float64 matrix whose columns are named here; the
+kernels read them by these compile-time indices. Everything that can be derived once
+per instance is derived here, vectorised: the coefficients of the four dynamics
+(:func:`wedgemc.model.coefficients.coefficient_table`), tolerances, the detection step,
+and the one-step propagators of every dynamics, so the kernels' detection loop needs
+no transcendental call per step (TAICHI.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from wedgemc.model.coefficients import coefficient_table
+from wedgemc.model.params import PARAMETER_NAMES
+from wedgemc.model.segments import solve_segment
+from wedgemc.settings import IntegrateSettings
+
+#: Dynamics in the order of their coefficient blocks: bolster, wedge, stick up, stick down.
+DYNAMICS = ("bolster", "wedge", "up", "down")
+#: Per-dynamics coefficient block: c, k, b, Q.
+COEFFICIENT_BLOCK = ("c", "k", "b", "Q")
+#: Per-dynamics propagator block over one detection step h, acting on (x, v) at a grid point
+#: with forcing phase phi there: [x', v'] = Phi [x, v] + Gamma [cos phi, sin phi] + kappa.
+PROPAGATOR_BLOCK = ("Pxx", "Pxv", "Pvx", "Pvv", "Gxc", "Gxs", "Gvc", "Gvs", "Kx", "Kv")
+
+SCALARS = (
+    "I11", "I12", "I21", "I22", "sep_x", "sep_y", "sep_0", "sep_q", "normal_up", "normal_down",
+    "self_locking", "eps_z", "eps_v", "eps_g", "bound", "Omega", "T", "h", "n_steps", "base_phase",
+    "tol_v", "friction_factor", "m1", "m2", "sin_theta", "t0", "x1_0", "y1_0", "x2_0", "y2_0",
+    "initial_mode", "cos_step", "sin_step", "contact_tol",
+)
+
+COLUMNS: tuple[str, ...] = (
+    tuple(f"{d}_{name}" for d in DYNAMICS for name in COEFFICIENT_BLOCK)
+    + SCALARS
+    + tuple(f"{d}_{name}" for d in DYNAMICS for name in PROPAGATOR_BLOCK)
+)
+INDEX: dict[str, int] = {name: i for i, name in enumerate(COLUMNS)}
+N_COLUMNS = len(COLUMNS)
+
+#: Start of each dynamics' coefficient block and propagator block.
+COEFFICIENT_BASE = {d: INDEX[f"{d}_c"] for d in DYNAMICS}
+PROPAGATOR_BASE = {d: INDEX[f"{d}_Pxx"] for d in DYNAMICS}
+
+#: Codes of ``[initial] mode``.
+INITIAL_MODE_CODES = {"auto": 0, "free": 1, "stick": 2}
+
+#: Same values as the reference integrator (wedgemc.reference.integrator).
+EVENT_EPS = 1e-12
+DIVERGENCE_BOUND = 1e6
+CONTACT_TOL = 1e-12
+
+
+def detection_steps(period: np.ndarray, fastest_rate: np.ndarray, steps_per_period: int) -> np.ndarray:
+    """Steps per period: ``steps_per_period`` times the integer refinement of the reference."""
+    limit = 2.0 * math.pi / (16.0 * fastest_rate)
+    factor = np.maximum(1, np.ceil((period / steps_per_period) / limit))
+    return steps_per_period * factor
+
+
+def pack_instances(prepared: pd.DataFrame, settings: IntegrateSettings,
+                   initial_mode: str = "auto") -> np.ndarray:
+    """The ``(N, N_COLUMNS)`` constant matrix of a prepared instance table."""
+    n = len(prepared)
+    params = {name: prepared[name].to_numpy(np.float64) for name in PARAMETER_NAMES}
+    table = coefficient_table(**params)
+    out = np.zeros((n, N_COLUMNS), dtype=np.float64)
+
+    def put(name: str, values) -> None:
+        out[:, INDEX[name]] = values
+
+    for d in DYNAMICS:
+        for name in COEFFICIENT_BLOCK:
+            put(f"{d}_{name}", table[f"{d}_{name}"])
+    for name in ("I11", "I12", "I21", "I22", "sep_x", "sep_y", "sep_0", "sep_q", "normal_up", "normal_down"):
+        put(name, table[name])
+    put("self_locking", table["self_locking"].astype(float))
+    put("eps_z", EVENT_EPS * table["length_scale"])
+    put("eps_v", EVENT_EPS * table["velocity_scale"])
+    put("eps_g", EVENT_EPS * table["acceleration_scale"])
+    put("bound", DIVERGENCE_BOUND * table["length_scale"])
+    put("contact_tol", CONTACT_TOL * table["length_scale"])
+    omega = params["Omega"]
+    period = 2.0 * np.pi / omega
+    steps = detection_steps(period, table["fastest_rate"], settings.steps_per_period)
+    h = period / steps
+    t0 = prepared["t0"].to_numpy(np.float64)
+    put("Omega", omega)
+    put("T", period)
+    put("h", h)
+    put("n_steps", steps)
+    put("base_phase", np.fmod(omega * t0, 2.0 * np.pi))
+    put("tol_v", settings.v_stick_tol)
+    put("friction_factor", params["mu"] * np.cos(params["theta"]))
+    put("m1", params["m1"])
+    put("m2", params["m2"])
+    put("sin_theta", np.sin(params["theta"]))
+    put("t0", t0)
+    for name in ("x1_0", "y1_0", "x2_0", "y2_0"):
+        put(name, prepared[name].to_numpy(np.float64))
+    put("initial_mode", INITIAL_MODE_CODES[initial_mode])
+    put("cos_step", np.cos(omega * h))
+    put("sin_step", np.sin(omega * h))
+    for d in DYNAMICS:
+        block = one_step_propagator(table[f"{d}_c"], table[f"{d}_k"], table[f"{d}_b"], table[f"{d}_Q"], omega, h)
+        for name, values in zip(PROPAGATOR_BLOCK, block):
+            put(f"{d}_{name}", values)
+    return out
+
+
+def one_step_propagator(c, k, b, Q, omega, h) -> tuple[np.ndarray, ...]:
+    """Columns of the exact one-step map of ``x'' + c x' + k x = b + Q cos(phi)`` over ``h``.
+
+    Linearity: the state after h is the response to each initial datum separately —
+    unit x, unit v, the harmonic forcing started at phase 0 (the ``cos phi`` part) and
+    at phase pi/2 (the ``sin phi`` part, since ``cos(phi + w t) = cos phi cos w t -
+    sin phi sin w t``), and the constant b — each from the tested closed form.
+    """
+    zero = np.zeros_like(c)
+    unit_x = solve_segment(c, k, zero, zero, omega, zero, 1.0, 0.0, h)
+    unit_v = solve_segment(c, k, zero, zero, omega, zero, 0.0, 1.0, h)
+    cos_part = solve_segment(c, k, zero, Q, omega, zero, 0.0, 0.0, h)
+    sin_part = solve_segment(c, k, zero, Q, omega, zero + np.pi / 2.0, 0.0, 0.0, h)
+    constant = solve_segment(c, k, b, zero, omega, zero, 0.0, 0.0, h)
+    return (unit_x[0], unit_v[0], unit_x[1], unit_v[1],
+            cos_part[0], sin_part[0], cos_part[1], sin_part[1],
+            constant[0], constant[1])
