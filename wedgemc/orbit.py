@@ -156,7 +156,8 @@ def simulate(
     timeseries = None
     if periods is not None:
         span = resolve_periods(periods, summary, integrate)
-        timeseries = dense_timeseries(run, t_end - span * params.period, t_end, samples_per_period)
+        timeseries = dense_timeseries(params, initial.t0, run.pieces, t_end - span * params.period, t_end,
+                                      samples_per_period)
     return OrbitResult(
         summary=summary, events=events_frame(run), mappings=mappings_frame(run), timeseries=timeseries,
         params=params, initial=initial, integrate=integrate, classify=classify, engine="reference",
@@ -228,15 +229,20 @@ def mappings_frame(run: ReferenceRun) -> pd.DataFrame:
     })
 
 
-def dense_timeseries(run: ReferenceRun, t_start: float, t_end: float, samples_per_period: int) -> pd.DataFrame:
-    """Sample the kept closed-form pieces on ``[t_start, t_end]`` (both sides of each event)."""
-    co = Coefficients.from_params(run.params)
-    omega = run.params.Omega
-    base_phase = math.fmod(omega * (run.t_ref - run.settings.transient_periods * run.period), 2.0 * math.pi)
-    t0 = run.t_ref - run.settings.transient_periods * run.period
-    spacing = run.period / samples_per_period
+def dense_timeseries(params: Parameters, t0: float, pieces: list, t_start: float, t_end: float,
+                     samples_per_period: int) -> pd.DataFrame:
+    """Sample closed-form pieces on ``[t_start, t_end]`` (both one-sided values at each event).
+
+    ``pieces`` are :class:`~wedgemc.reference.records.Piece` records of a run started at
+    ``t0`` (from the reference integrator, or rebuilt from an engine's events).
+    """
+    co = Coefficients.from_params(params)
+    omega = params.Omega
+    period = params.period
+    base_phase = math.fmod(omega * t0, 2.0 * math.pi)
+    spacing = period / samples_per_period
     chunks: list[pd.DataFrame] = []
-    for piece in run.pieces:
+    for piece in pieces:
         left, right = max(piece.t_start, t_start), min(piece.t_end, t_end)
         if right < left:
             continue
@@ -244,7 +250,7 @@ def dense_timeseries(run: ReferenceRun, t_start: float, t_end: float, samples_pe
         times = np.linspace(left, right, count)
         taus = times - piece.t_anchor
         # Phase from the period-relative time, as the integrator computes it.
-        phases = base_phase + omega * ((times - t0) % run.period)
+        phases = base_phase + omega * ((times - t0) % period)
         cos_phases = np.cos(phases)
         if piece.mode == Mode.FREE:
             bolster, wedge = piece.segments
@@ -257,7 +263,7 @@ def dense_timeseries(run: ReferenceRun, t_start: float, t_end: float, samples_pe
             gx, gy, g0, gq = co.separation
             factor = co.normal_up if piece.direction > 0 else co.normal_down
             normal = factor * (gx * x1 + gy * y1 + g0 + gq * cos_phases)
-            friction = -piece.direction * run.params.mu * math.cos(run.params.theta) * normal
+            friction = -piece.direction * params.mu * math.cos(params.theta) * normal
         else:
             x1 = x2 = np.full_like(times, piece.stuck_x)
             y1 = y2 = a1 = a2 = np.zeros_like(times)

@@ -8,7 +8,9 @@ an error, because ``ti.init`` again would reset every compiled kernel and field.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 import threading
 
 from wedgemc.errors import ConfigError, WedgemcError
@@ -32,6 +34,8 @@ def ensure_taichi(arch: str = "cpu", cpu_threads: int = 0):
     if arch not in ARCHS:
         raise ConfigError("execution.arch", arch, "one of 'cpu', 'cuda'")
     with _lock:
+        # Taichi prints a banner on import and a line at init; keep stdout clean (--json).
+        os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "false")
         import taichi as ti
 
         if _started is not None:
@@ -43,14 +47,15 @@ def ensure_taichi(arch: str = "cpu", cpu_threads: int = 0):
         threads = cpu_threads or int(os.environ.get("WEDGEMC_CPU_THREADS", "0") or 0)
         options = dict(default_fp=ti.f64, default_ip=ti.i32, fast_math=False, log_level=ti.ERROR,
                        offline_cache=True)
-        if arch == "cpu":
-            if threads > 0:
-                options["cpu_max_num_threads"] = threads
-            ti.init(arch=ti.cpu, **options)
-        else:
-            ti.init(arch=ti.cuda, **options)
-            if ti.lang.impl.current_cfg().arch != ti.cuda:
-                raise WedgemcError("`execution.arch` = 'cuda' was asked for, but no CUDA device is available "
+        with contextlib.redirect_stdout(sys.stderr):
+            if arch == "cpu":
+                if threads > 0:
+                    options["cpu_max_num_threads"] = threads
+                ti.init(arch=ti.cpu, **options)
+            else:
+                ti.init(arch=ti.cuda, **options)
+        if arch == "cuda" and ti.lang.impl.current_cfg().arch != ti.cuda:
+            raise WedgemcError("`execution.arch` = 'cuda' was asked for, but no CUDA device is available "
                                    "(Taichi fell back to the CPU); use arch = 'cpu'")
         _started = arch
         return ti

@@ -1,0 +1,131 @@
+"""One instance through the Taichi kernel: ``simulate(..., engine="taichi")``.
+
+The kernel records the switching events of the record window; the dense time series
+for figures is rebuilt from them with the closed form (each event state starts the
+next piece exactly), so what is plotted is what the kernel computed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from wedgemc.engine.ensemble import TaichiEngine, classify_row, window_mappings
+from wedgemc.ensemble import prepare_table
+from wedgemc.model.coefficients import Coefficients
+from wedgemc.model.initial import InitialState
+from wedgemc.model.params import Parameters
+from wedgemc.model.segments import Segment
+from wedgemc.orbit import EVENT_COLUMNS, OrbitResult, dense_timeseries, resolve_periods
+from wedgemc.reference.records import Piece
+from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.status import EventKind, Mode
+
+#: Upper bound of the event record of one orbit (events of the whole record window).
+MAX_ORBIT_EVENTS = 2_000_000
+
+
+def simulate_taichi(params: Parameters, initial: InitialState, periods: int | str | None,
+                    integrate: IntegrateSettings, classify: ClassifySettings,
+                    samples_per_period: int = 400) -> OrbitResult:
+    """The Taichi-engine twin of :func:`wedgemc.orbit.simulate` (same result object)."""
+    row = {**params.as_dict(), "t0": initial.t0, "x1_0": initial.x1, "y1_0": initial.y1,
+           "x2_0": initial.x2, "y2_0": initial.y2}
+    prepared = prepare_table(pd.DataFrame([row]))
+    capacity = int(min(MAX_ORBIT_EVENTS, integrate.max_events_per_period * integrate.record_periods + 2))
+    engine = TaichiEngine(integrate, classify, batch_size=1, event_capacity=capacity)
+    records = engine.run_batch(prepared, initial_mode=initial.mode)
+    summary = classify_row(records, 0, integrate.record_periods, records.mappings.shape[1], params.period,
+                           classify, engine.kernels)
+    summary["self_locking"] = params.self_locking
+    count = min(int(records.flags[0, engine.kernels.FLAG_EVENTS]), capacity)
+    events = events_frame(records.events[0, :count], params, initial, integrate)
+    labels, starts, _ = window_mappings(records, 0, records.mappings.shape[1])
+    mappings = pd.DataFrame({"label": labels.astype(np.int32), "period": starts.astype(np.int32)})
+    timeseries = None
+    if periods is not None:
+        span = resolve_periods(periods, summary, integrate)
+        t_ref = initial.t0 + integrate.transient_periods * params.period
+        t_end = t_ref + integrate.record_periods * params.period
+        n_start = integrate.record_periods - span
+        start_mode = Mode(int(records.strobe_mode[0, n_start]))
+        start_state = records.strobe_state[0, n_start]
+        pieces = pieces_from_events(params, initial, t_end - span * params.period, t_end, start_mode,
+                                    start_state, events)
+        timeseries = dense_timeseries(params, initial.t0, pieces, t_end - span * params.period, t_end,
+                                      samples_per_period)
+    return OrbitResult(summary=summary, events=events, mappings=mappings, timeseries=timeseries,
+                       params=params, initial=initial, integrate=integrate, classify=classify,
+                       engine="taichi")
+
+
+def events_frame(raw: np.ndarray, params: Parameters, initial: InitialState,
+                 integrate: IntegrateSettings) -> pd.DataFrame:
+    """Kernel event records -> the events DataFrame of :mod:`wedgemc.orbit`."""
+    kinds = [EventKind(int(k)) for k in raw[:, 1]]
+    t = raw[:, 0]
+    # Phase from the time within the forcing period, as the kernel computes it.
+    local = t - initial.t0 - (integrate.transient_periods + raw[:, 10]) * params.period
+    phase = np.mod(math.fmod(params.Omega * initial.t0, 2.0 * math.pi) + params.Omega * local, 2.0 * math.pi)
+    frame = pd.DataFrame({
+        "t": t, "phase": phase, "event": [k.label for k in kinds], "code": [k.code for k in kinds],
+        "label": raw[:, 2].astype(np.int32), "x1": raw[:, 3], "y1": raw[:, 4], "x2": raw[:, 5],
+        "y2": raw[:, 6], "N": raw[:, 7], "y1_pre": raw[:, 8], "y2_pre": raw[:, 9],
+    })
+    return frame[list(EVENT_COLUMNS)]
+
+
+def mode_after(label: int) -> tuple[Mode, int]:
+    """Mode and direction of the mapping with ``label`` (MODEL.md §6)."""
+    if label == 0:
+        return Mode.STUCK, 0
+    if label in (1, 3):
+        return Mode.STICK, 1
+    if label in (2, 6, 7):
+        return Mode.STICK, -1
+    return Mode.FREE, 0
+
+
+def pieces_from_events(params: Parameters, initial: InitialState, t_start: float, t_end: float,
+                       start_mode: Mode, start_state: np.ndarray, events: pd.DataFrame) -> list[Piece]:
+    """Closed-form pieces between consecutive events of ``[t_start, t_end]``."""
+    co = Coefficients.from_params(params)
+    omega = params.Omega
+    base_phase = math.fmod(omega * initial.t0, 2.0 * math.pi)
+
+    def phase_at(t: float) -> float:
+        return base_phase + omega * ((t - initial.t0) % params.period)
+
+    mode, direction = start_mode, 0
+    x1, y1, x2, y2 = (float(v) for v in start_state)
+    if mode == Mode.STICK:
+        direction = 1 if y1 > 0 else -1
+    shown = events[(events["t"] >= t_start) & (events["t"] < t_end)]
+    pieces: list[Piece] = []
+    t = t_start
+    rows = list(shown.itertuples(index=False))
+    for k in range(len(rows) + 1):
+        t_next = rows[k].t if k < len(rows) else t_end
+        if t_next > t:
+            pieces.append(_piece(co, mode, direction, t, t_next, phase_at(t), x1, y1, x2, y2))
+        if k == len(rows):
+            break
+        event = rows[k]
+        t = event.t
+        mode, direction = mode_after(int(event.label))
+        x1, y1, x2, y2 = event.x1, event.y1, event.x2, event.y2
+    return pieces
+
+
+def _piece(co: Coefficients, mode: Mode, direction: int, t_start: float, t_end: float, phase0: float,
+           x1: float, y1: float, x2: float, y2: float) -> Piece:
+    omega = co.params.Omega
+    if mode == Mode.FREE:
+        segments = (Segment(*co.bolster, omega, phase0, x1, y1), Segment(*co.wedge, omega, phase0, x2, y2))
+        return Piece(mode, 0, t_start, t_start, t_end, segments)
+    if mode == Mode.STICK:
+        dynamics = co.stick_dynamics(direction) if (direction > 0 or co.stick_down is not None) else co.stick_up
+        return Piece(mode, direction, t_start, t_start, t_end, (Segment(*dynamics, omega, phase0, x1, y1),))
+    return Piece(mode, 0, t_start, t_start, t_end, (), stuck_x=x1)
