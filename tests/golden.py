@@ -47,8 +47,8 @@ def load_cases() -> list[GoldenCase]:
     return out
 
 
-def assert_matches_golden(case: GoldenCase, summary: dict, last_events: pd.DataFrame) -> None:
-    """Compare a summary and the last period's events with VALIDATION.md's tolerances."""
+def assert_matches_golden(case: GoldenCase, summary: dict, last_events: pd.DataFrame | None) -> None:
+    """Compare a summary (and, unless None, the last period's events) with VALIDATION.md's tolerances."""
     row = case.row
     assert summary["status"] == row["status"]
     assert summary["period"] == int(row["period"])
@@ -58,7 +58,8 @@ def assert_matches_golden(case: GoldenCase, summary: dict, last_events: pd.DataF
     assert summary["structure"] == row["structure"]
     assert summary["structure_family"] == row["structure_family"]
     assert summary["stuck_prone"] == (str(row["stuck_prone"]) == "True")
-    assert ",".join(map(str, summary["word"])) == str(row["word_application_order"])
+    if "word" in summary:
+        assert ",".join(map(str, summary["word"])) == str(row["word_application_order"])
     assert summary["n_impacts"] == float(row["n_impacts"])
     for key in ("stuck_fraction", "stick_fraction"):
         assert abs(summary[key] - float(row[key])) <= 1e-6, key
@@ -71,6 +72,8 @@ def assert_matches_golden(case: GoldenCase, summary: dict, last_events: pd.DataF
     a_range = float(row["accel1_max"]) - float(row["accel1_min"])
     for key in ("accel1_min", "accel1_max"):
         assert abs(summary[key] - float(row[key])) <= 1e-6 * a_range, key
+    if last_events is None:
+        return
     expected = case.events
     assert len(last_events) == int(row["n_events_last_period"]) == len(expected)
     got = last_events.reset_index(drop=True)

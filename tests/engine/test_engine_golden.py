@@ -1,0 +1,59 @@
+"""The Taichi engine against the validation cases, and engine-level invariants."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tests.golden import assert_matches_golden, load_cases
+from wedgemc.engine.layout import INDEX, pack_instances
+from wedgemc.ensemble import integrate_ensemble, prepare_table
+from wedgemc.orbit import simulate
+from wedgemc.settings import IntegrateSettings
+
+CASES = load_cases()
+
+
+def case_table(cases) -> pd.DataFrame:
+    rows = []
+    for case in cases:
+        row = case.params.as_dict()
+        row.update(t0=case.initial.t0, x1_0=case.initial.x1, y1_0=case.initial.y1, x2_0=case.initial.x2,
+                   y2_0=case.initial.y2)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+@pytest.fixture(scope="module")
+def golden_table():
+    return integrate_ensemble(case_table(CASES), integrate=CASES[0].integrate, engine="taichi")
+
+
+@pytest.mark.parametrize("index", range(len(CASES)), ids=[c.case_id for c in CASES])
+def test_engine_table_reproduces_golden_summaries(golden_table, index):
+    case = CASES[index]
+    # Summary columns only; the word and the events are checked through simulate() below.
+    assert_matches_golden(case, golden_table.iloc[index].to_dict(), None)
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.case_id for c in CASES])
+def test_engine_orbit_reproduces_golden_events(case):
+    result = simulate(case.params, case.initial, engine="taichi", integrate=case.integrate, classify=case.classify)
+    assert_matches_golden(case, result.summary, result.last_period_events())
+
+
+def test_results_do_not_depend_on_batch_size(golden_table):
+    table = case_table(CASES)
+    for batch_size in (1, 4):
+        other = integrate_ensemble(table, integrate=CASES[0].integrate, engine="taichi", batch_size=batch_size)
+        pd.testing.assert_frame_equal(other, golden_table)
+
+
+def test_parameters_round_trip_exactly_into_the_kernel_constants():
+    rng = np.random.default_rng(3)
+    table = pd.DataFrame({"mu": rng.uniform(0, 0.7, 50), "theta": rng.uniform(0.1, 1.5, 50),
+                          "Omega": rng.uniform(0.3, 25, 50), "x1_0": rng.uniform(0, 0.1, 50)})
+    prepared = prepare_table(table)
+    consts = pack_instances(prepared, IntegrateSettings())
+    for name in ("m1", "m2", "Omega", "x1_0", "t0"):
+        assert np.array_equal(consts[:, INDEX[name]], prepared[name].to_numpy())
+    assert consts.dtype == np.float64
