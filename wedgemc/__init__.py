@@ -1,3 +1,39 @@
-"""wedgemc: where in parameter space a friction-wedge suspension gets stuck."""
+"""wedgemc: where in parameter space a friction-wedge freight-car suspension gets stuck.
 
-__version__ = "0.1.0"
+The public API (INTERFACE.md):
+
+- :func:`load_config` — a study TOML file -> validated :class:`StudyConfig`;
+- :func:`simulate` — one instance -> :class:`OrbitResult` (events, mappings, summary);
+- :func:`integrate_ensemble` — a DataFrame of instances -> the instance table;
+- :class:`Parameters`, :class:`InitialState`, :class:`IntegrateSettings`,
+  :class:`ClassifySettings` — the model and settings records;
+- :class:`ConfigError` — raised for every bad input, naming key, value and what is allowed.
+
+Importing wedgemc does not start Taichi (and never needs CUDA); the first Taichi-engine
+call does.
+"""
+
+__version__ = "0.1.0"  # first: submodules read it while the package initialises
+
+from wedgemc.ensemble import INSTANCE_TABLE_COLUMNS, integrate_ensemble
+from wedgemc.errors import ConfigError, WedgemcError
+from wedgemc.model.initial import InitialState, static_equilibrium
+from wedgemc.model.params import PARAMETER_NAMES, PRESETS, Parameters
+from wedgemc.orbit import OrbitResult, simulate
+from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.study.config import StudyConfig, load_config
+
+__all__ = [
+    "INSTANCE_TABLE_COLUMNS", "PARAMETER_NAMES", "PRESETS", "ClassifySettings", "ConfigError",
+    "InitialState", "IntegrateSettings", "OrbitResult", "Parameters", "StudyConfig", "WedgemcError",
+    "integrate_ensemble", "load_config", "simulate", "static_equilibrium",
+]
+
+
+def __getattr__(name: str):
+    # run_study lives with the study pipeline; import it lazily so `import wedgemc` stays light.
+    if name == "run_study":
+        from wedgemc.study.runner import run_study
+
+        return run_study
+    raise AttributeError(f"module 'wedgemc' has no attribute {name!r}")

@@ -1,0 +1,172 @@
+"""Out-of-core atlas: equals an in-memory pandas groupby, in bounded memory; axis binning."""
+
+from __future__ import annotations
+
+import math
+import tracemalloc
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from tests.atlas.synthetic import write_synthetic_shards
+from wedgemc.atlas.aggregate import ATLAS_METADATA_KEY, AtlasAxis, aggregate_atlas, atlas_axes, write_atlas
+from wedgemc.atlas.shards import read_instances
+from wedgemc.study.config import parse_config
+
+STATUSES = ("periodic", "aperiodic", "no_motion", "diverged", "unconverged")
+AXES = [AtlasAxis("theta", 0.2, 1.4, 7), AtlasAxis("mu", 0.05, 0.6, 5), AtlasAxis("Omega", 0.5, 20.0, 4, log=True)]
+
+
+def pandas_atlas(frame: pd.DataFrame, axes: list[AtlasAxis]) -> pd.DataFrame:
+    """The same aggregation in memory, written the obvious pandas way."""
+    shape = tuple(a.bins for a in axes)
+    cell = np.ravel_multi_index([a.index(frame[a.name].to_numpy()) for a in axes], shape)
+    frame = frame.assign(cell=cell)
+    groups = frame.groupby("cell")
+    out = pd.DataFrame(index=pd.RangeIndex(math.prod(shape), name="cell"))
+    out["count"] = groups.size()
+    out["count"] = out["count"].fillna(0).astype(np.int64)
+    out["stuck_prone_fraction"] = groups["stuck_prone"].mean()
+    out["mean_stuck_fraction"] = groups["stuck_fraction"].mean()
+    out["mean_stick_fraction"] = groups["stick_fraction"].mean()
+    out["mean_n_impacts"] = groups["n_impacts"].mean()
+    families = frame.groupby(["cell", "structure_family"]).size().rename("n").reset_index()
+    top = families.sort_values(["cell", "n", "structure_family"], ascending=[True, False, True]).drop_duplicates("cell")
+    out["dominant_structure"] = top.set_index("cell")["structure_family"]
+    out["dominant_structure_share"] = top.set_index("cell")["n"] / out["count"]
+    attractors = frame[frame["status"].isin(["periodic", "no_motion"])]
+    out["n_structures"] = attractors.groupby("cell")["structure_family"].nunique()
+    out["n_structures"] = out["n_structures"].fillna(0).astype(np.int32)
+    shares = pd.crosstab(frame["cell"], frame["status"], normalize="index")
+    for status in STATUSES:
+        out[f"share_{status}"] = shares[status] if status in shares else 0.0
+        out.loc[out["count"] > 0, f"share_{status}"] = out.loc[out["count"] > 0, f"share_{status}"].fillna(0.0)
+    return out.reset_index(drop=True)
+
+
+def assert_atlas_matches(atlas: pd.DataFrame, expected: pd.DataFrame) -> None:
+    for column in expected.columns:
+        if column == "dominant_structure":
+            got = atlas[column].astype(object).where(atlas[column].notna(), None).tolist()
+            want = expected[column].astype(object).where(expected[column].notna(), None).tolist()
+            assert got == want
+        elif column in ("count", "n_structures"):
+            np.testing.assert_array_equal(atlas[column].to_numpy(), expected[column].to_numpy(), err_msg=column)
+        else:
+            np.testing.assert_allclose(atlas[column].to_numpy(float), expected[column].to_numpy(float),
+                                       rtol=1e-12, atol=1e-12, equal_nan=True, err_msg=column)
+
+
+def test_small_atlas_matches_pandas_groupby(tmp_path):
+    paths = write_synthetic_shards(tmp_path, 5000, 777, seed=1)
+    frame = read_instances(paths)
+    axes = [AtlasAxis("theta", 0.2, 2.0, 9), *AXES[1:]]  # theta data end at 1.4: empty cells
+    atlas = aggregate_atlas(paths, axes, batch_rows=1000)
+    assert len(atlas) == 9 * 5 * 4
+    assert (atlas["count"] == 0).any(), "the test should cover empty cells"
+    assert_atlas_matches(atlas, pandas_atlas(frame, axes))
+    empty = atlas[atlas["count"] == 0]
+    assert empty["dominant_structure"].isna().all() and empty["share_periodic"].isna().all()
+    assert (empty["n_structures"] == 0).all()
+    shares = atlas.loc[atlas["count"] > 0, [f"share_{s}" for s in STATUSES]].sum(axis=1)
+    np.testing.assert_allclose(shares, 1.0)
+
+
+def test_cell_layout_is_c_order_with_centres_and_edges(tmp_path):
+    paths = write_synthetic_shards(tmp_path, 300, 300)
+    atlas = aggregate_atlas(paths, AXES[:2])
+    assert atlas["theta_bin"].tolist() == [i for i in range(7) for _ in range(5)]
+    assert atlas["mu_bin"].tolist() == list(range(5)) * 7
+    assert atlas["theta_low"].iloc[0] == 0.2 and atlas["theta_high"].iloc[-1] == 1.4
+    np.testing.assert_allclose(atlas["theta"], (atlas["theta_low"] + atlas["theta_high"]) / 2)
+
+
+def test_dominant_structure_ties_go_to_the_first_name(tmp_path):
+    from tests.atlas.synthetic import synthetic_instances
+    from wedgemc.atlas.shards import shard_path, write_shard
+
+    frame = synthetic_instances(np.random.default_rng(0), 0, 4)
+    frame["theta"] = 0.5
+    frame["status"] = ["periodic", "periodic", "periodic", "aperiodic"]
+    frame["structure_family"] = ["P_{5}", "P_{210}", "P_{210}", "aperiodic"]
+    frame.loc[0, "structure_family"] = "P_{5}"
+    frame = pd.concat([frame, frame.iloc[[0]]], ignore_index=True)  # P_{5} x2, P_{210} x2
+    path = write_shard(frame, shard_path(tmp_path, 0), {})
+    atlas = aggregate_atlas([path], [AtlasAxis("theta", 0.2, 1.4, 1)])
+    assert atlas["dominant_structure"].iloc[0] == "P_{210}"
+    assert atlas["dominant_structure_share"].iloc[0] == pytest.approx(0.4)
+    assert atlas["n_structures"].iloc[0] == 2  # aperiodic is not an attractor family
+
+
+def test_axis_binning_respects_the_edges():
+    rng = np.random.default_rng(3)
+    for axis in (AtlasAxis("mu", 0.05, 0.6, 9), AtlasAxis("Omega", 0.5, 20.0, 6, log=True)):
+        values = np.concatenate([[axis.low, axis.high], axis.edges()[1:-1],
+                                 np.exp(rng.uniform(np.log(axis.low), np.log(axis.high), 1000))])
+        index = axis.index(values)
+        edges = axis.edges()
+        assert index.min() >= 0 and index.max() <= axis.bins - 1
+        assert np.all(edges[index] <= values * (1 + 1e-12)) and np.all(values <= edges[index + 1] * (1 + 1e-12))
+    log_axis = AtlasAxis("Omega", 1.0, 100.0, 2, log=True)
+    np.testing.assert_allclose(log_axis.edges(), [1.0, 10.0, 100.0])
+    np.testing.assert_allclose(log_axis.centres(), [10**0.5, 10**1.5])
+    assert AtlasAxis("e", 0.6, 0.6, 10).bins == 1
+
+
+def test_axes_from_config_grid_is_centred_on_the_points():
+    config = parse_config({"study": {"name": "g", "seed": 1, "sampler": "grid"},
+                           "vary": {"theta": {"low": 0.2, "high": 1.4, "n": 7},
+                                    "Omega": {"dist": "loguniform", "low": 1.0, "high": 16.0, "n": 5}},
+                           "atlas": {"axes": ["theta", "Omega"]}})
+    theta, omega = atlas_axes(config, [])
+    assert (theta.bins, omega.bins) == (7, 5)
+    np.testing.assert_allclose(theta.centres(), np.linspace(0.2, 1.4, 7))
+    np.testing.assert_allclose(omega.centres(), np.geomspace(1.0, 16.0, 5))
+    assert omega.log
+
+
+def test_axes_from_config_choice_uniform_and_normal(tmp_path):
+    paths = write_synthetic_shards(tmp_path, 200, 100)
+    config = parse_config({"study": {"name": "c", "seed": 1},
+                           "vary": {"Omega": {"dist": "choice", "values": [1.0, 2.0, 3.0]},
+                                    "mu": {"low": 0.05, "high": 0.6},
+                                    "theta": {"dist": "normal", "mean": 0.8, "std": 0.1}},
+                           "atlas": {"axes": ["Omega", "mu", "theta"], "bins": [3, 4, 5]}})
+    omega, mu, theta = atlas_axes(config, paths)
+    np.testing.assert_allclose(omega.centres(), [1.0, 2.0, 3.0])
+    assert (mu.low, mu.high, mu.log) == (0.05, 0.6, False)
+    frame = read_instances(paths)
+    assert (theta.low, theta.high) == (frame["theta"].min(), frame["theta"].max())
+
+
+def test_write_atlas_round_trips_with_axis_metadata(tmp_path):
+    paths = write_synthetic_shards(tmp_path, 500, 250)
+    atlas = aggregate_atlas(paths, AXES[:1])
+    path = write_atlas(atlas, tmp_path / "atlas" / "atlas.parquet", AXES[:1])
+    back = pd.read_parquet(path)
+    assert list(back.columns) == list(atlas.columns)
+    assert pq.read_schema(path).field("dominant_structure").type == pa.string()
+    assert b"theta" in pq.read_schema(path).metadata[ATLAS_METADATA_KEY]
+
+
+def test_million_rows_aggregate_in_bounded_memory(tmp_path):
+    """1e6 rows written shard by shard; the streamed atlas equals pandas' and stays small in memory."""
+    n_rows = 1_000_000
+    paths = write_synthetic_shards(tmp_path, n_rows, 100_000, seed=7)
+    pool = pa.proxy_memory_pool(pa.default_memory_pool())
+    tracemalloc.start()
+    try:
+        atlas = aggregate_atlas(paths, AXES, batch_rows=32768, memory_pool=pool)
+        _, python_peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert atlas["count"].sum() == n_rows
+    # The columns the atlas reads take ~80 MB in memory for 1e6 rows; streaming holds far less.
+    assert python_peak < 20e6, f"Python/NumPy peak {python_peak / 1e6:.1f} MB"
+    assert pool.max_memory() < 64e6, f"Arrow peak {pool.max_memory() / 1e6:.1f} MB"
+    columns = ["theta", "mu", "Omega", "status", "structure_family", "stuck_prone", "stuck_fraction",
+               "stick_fraction", "n_impacts"]
+    assert_atlas_matches(atlas, pandas_atlas(read_instances(paths, columns=columns), AXES))
