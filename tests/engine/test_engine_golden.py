@@ -57,3 +57,22 @@ def test_parameters_round_trip_exactly_into_the_kernel_constants():
     for name in ("m1", "m2", "Omega", "x1_0", "t0"):
         assert np.array_equal(consts[:, INDEX[name]], prepared[name].to_numpy())
     assert consts.dtype == np.float64
+
+
+def test_results_do_not_depend_on_the_number_of_cpu_threads(tmp_path, golden_table):
+    """Taichi threads are fixed at init, so the one-thread run is a separate process."""
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "import sys; sys.path.insert(0, '.');"
+        "from tests.engine.test_engine_golden import CASES, case_table;"
+        "from wedgemc.ensemble import integrate_ensemble;"
+        f"integrate_ensemble(case_table(CASES), integrate=CASES[0].integrate).to_parquet({str(tmp_path / 'one.parquet')!r})"
+    )
+    env = dict(os.environ, WEDGEMC_CPU_THREADS="1")
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=600,
+                          cwd=str(__import__("pathlib").Path(__file__).resolve().parents[2]))
+    assert done.returncode == 0, done.stderr
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "one.parquet"), golden_table)

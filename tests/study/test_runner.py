@@ -137,7 +137,7 @@ def test_force_replaces_only_what_wedgemc_wrote(tmp_path):
 def test_table_sampler_study_bins_the_observed_range(tmp_path):
     from wedgemc.study.config import parse_config
 
-    pd.DataFrame({"theta": [0.4, 0.6, 0.8, 1.0, 1.2], "mu": [0.1, 0.2, 0.3, 0.4, 0.5]}).to_csv(
+    pd.DataFrame({"theta": [0.4, 0.5, 0.7, 0.9, 1.2], "mu": [0.1, 0.2, 0.3, 0.4, 0.5]}).to_csv(
         tmp_path / "rows.csv", index=False)
     config = parse_config({"study": {"name": "tab", "seed": 0, "sampler": "table", "table": "rows.csv"},
                            "model": {"Omega": 6.0}, "integrate": make_config().integrate.as_dict(),
@@ -147,7 +147,7 @@ def test_table_sampler_study_bins_the_observed_range(tmp_path):
     atlas = pd.read_parquet(summary.atlas)
     assert len(atlas) == 4 and atlas["count"].tolist() == [2, 1, 1, 1]  # Omega is constant: one bin
     assert (atlas["theta_low"].min(), atlas["theta_high"].max()) == (0.4, 1.2)
-    assert instance_table(tmp_path / "out")["theta"].tolist() == [0.4, 0.6, 0.8, 1.0, 1.2]
+    assert instance_table(tmp_path / "out")["theta"].tolist() == [0.4, 0.5, 0.7, 0.9, 1.2]
 
 
 # --------------------------------------------------------------------------- resume
