@@ -55,15 +55,27 @@ def dynamics_segment(consts: ti.types.ndarray(), i: ti.i32, base: ti.i32, phase0
                         consts[i, I["Omega"]], phase0, x0, v0)
 
 
+Propagator = ti.types.matrix(2, 5, ti.f64)
+
+
 @ti.func
-def propagate(consts: ti.types.ndarray(), i: ti.i32, base: ti.i32, x: ti.f64, v: ti.f64,
-              cos_phase: ti.f64, sin_phase: ti.f64) -> Vec2:
-    """Exact one-step map of a dynamics over h from a grid state (layout.PROPAGATOR_BLOCK)."""
-    return Vec2(
-        consts[i, base] * x + consts[i, base + 1] * v + consts[i, base + 4] * cos_phase
-        + consts[i, base + 5] * sin_phase + consts[i, base + 8],
-        consts[i, base + 2] * x + consts[i, base + 3] * v + consts[i, base + 6] * cos_phase
-        + consts[i, base + 7] * sin_phase + consts[i, base + 9])
+def load_propagator(consts: ti.types.ndarray(), i: ti.i32, base: ti.i32) -> Propagator:
+    """The one-step map of a dynamics (layout.PROPAGATOR_BLOCK) into registers.
+
+    Loaded once per segment: reading the 10 coefficients from the constant matrix at
+    every step would make the scan memory-bound.
+    """
+    return Propagator([[consts[i, base], consts[i, base + 1], consts[i, base + 4], consts[i, base + 5],
+                        consts[i, base + 8]],
+                       [consts[i, base + 2], consts[i, base + 3], consts[i, base + 6], consts[i, base + 7],
+                        consts[i, base + 9]]])
+
+
+@ti.func
+def propagate(m: Propagator, x: ti.f64, v: ti.f64, cos_phase: ti.f64, sin_phase: ti.f64) -> Vec2:
+    """Exact one-step map over h from a grid state."""
+    return Vec2(m[0, 0] * x + m[0, 1] * v + m[0, 2] * cos_phase + m[0, 3] * sin_phase + m[0, 4],
+                m[1, 0] * x + m[1, 1] * v + m[1, 2] * cos_phase + m[1, 3] * sin_phase + m[1, 4])
 
 
 @ti.func
@@ -311,8 +323,18 @@ def integrate_instances(
                 vb = y2
                 cos_p = cos_now
                 sin_p = ti.sin(phase_now)
-                aa = acceleration(consts, i, base_a, xa, va, cos_p)
-                ja = -consts[i, base_a + 3] * omega * sin_p - consts[i, base_a] * aa - consts[i, base_a + 1] * va
+                # Coefficients of the scanned dynamics, in registers for the step loop.
+                c_a = consts[i, base_a]
+                k_a = consts[i, base_a + 1]
+                b_a = consts[i, base_a + 2]
+                q_a = consts[i, base_a + 3]
+                m_a = load_propagator(consts, i, prop_a)
+                m_b = load_propagator(consts, i, PB["wedge"])
+                eps_z = consts[i, I["eps_z"]]
+                eps_v = consts[i, I["eps_v"]]
+                eps_g = consts[i, I["eps_g"]]
+                aa = b_a + q_a * cos_p - c_a * va - k_a * xa
+                ja = -q_a * omega * sin_p - c_a * aa - k_a * va
                 f1_prev = xa - xb
                 d1_prev = va - vb
                 if not free:
@@ -351,16 +373,16 @@ def integrate_instances(
                         cos_n = ti.cos(phase_next)
                         sin_n = ti.sin(phase_next)
                     else:
-                        pa = propagate(consts, i, prop_a, xa, va, cos_p, sin_p)
+                        pa = propagate(m_a, xa, va, cos_p, sin_p)
                         xa_n = pa[0]
                         va_n = pa[1]
                         if free:
-                            pb = propagate(consts, i, PB["wedge"], xb, vb, cos_p, sin_p)
+                            pb = propagate(m_b, xb, vb, cos_p, sin_p)
                             xb_n = pb[0]
                             vb_n = pb[1]
                         cos_n = cos_p * cos_step - sin_p * sin_step
                         sin_n = sin_p * cos_step + cos_p * sin_step
-                    aa_n = acceleration(consts, i, base_a, xa_n, va_n, cos_n)
+                    aa_n = b_a + q_a * cos_n - c_a * va_n - k_a * xa_n
                     f1 = 0.0
                     d1 = 0.0
                     f2 = 0.0
@@ -382,16 +404,16 @@ def integrate_instances(
                         fn = f1
                         dp = d1_prev
                         dn = d1
-                        eps_w = consts[i, I["eps_v"]]
+                        eps_w = eps_v
                         if free:
-                            eps_w = consts[i, I["eps_z"]]
+                            eps_w = eps_z
                         if which == 1:
                             kind_w = KIND_HOLD
                             fp = f2_prev
                             fn = f2
                             dp = d2_prev
                             dn = d2
-                            eps_w = consts[i, I["eps_g"]]
+                            eps_w = eps_g
                         if (which == 0 or not free) and (fn < 0.0 or dp * dn < 0.0):
                             found = first_downward_crossing(kind_w, seg_a, seg_b, fdir, gx, gy, g0, gq,
                                                             tau_prev, tau_next, fp, fn, dp, dn, -eps_w,
@@ -420,8 +442,7 @@ def integrate_instances(
                             a_end = st[2]
                             cos_e = ti.cos(phase_now + omega * step_end)
                             sin_e = ti.sin(phase_now + omega * step_end)
-                        j_end = -consts[i, base_a + 3] * omega * sin_e - consts[i, base_a] * a_end \
-                            - consts[i, base_a + 1] * v_end
+                        j_end = -q_a * omega * sin_e - c_a * a_end - k_a * v_end
                         a_obs_prev = aa
                         a_obs_end = a_end
                         extremes[i, 0] = ti.min(extremes[i, 0], ti.min(xa, x_end))

@@ -1,0 +1,59 @@
+"""Periodic orbits: exact flow map, Newton refinement, multipliers, continuation (issue 5).
+
+The dissertation's "analytical prediction": a periodic attractor found by simulation is a
+fixed point of the p-fold stroboscopic map ``P^p`` of the exact piecewise solution
+(MODEL.md §3-§7). This package refines it to machine precision, computes its Floquet
+multipliers and follows it along a parameter.
+
+Modules
+-------
+flow
+    :func:`flow`: integrate n forcing periods from any (time, mode, state), logging the
+    switching events (built on the reference integrator).
+stability
+    ``D P^p`` from saltation matrices times exact segment transition matrices, and from
+    finite differences (the check); eigenvalues.
+newton
+    :func:`newton_fixed_point`: Newton on ``P^p(s) - s`` that keeps the word; sections.
+periodic
+    :class:`RefinedOrbit`, :func:`refine_at`, :func:`refine_simulated`.
+continuation
+    :func:`continue_orbit`: natural continuation with step halving and bifurcation labels.
+figures
+    The branch figure (switching phase and ``max |lambda|`` against the parameter).
+commands
+    :func:`refine_orbit` (``wedgemc orbit --refine``) and :func:`run_continue_command`
+    (``wedgemc continue``).
+"""
+
+from wedgemc.orbits.continuation import continue_orbit
+from wedgemc.orbits.flow import FlowResult, FlowState, flow
+from wedgemc.orbits.newton import NewtonResult, newton_fixed_point
+from wedgemc.orbits.periodic import RefinedOrbit, refine_at, refine_simulated
+from wedgemc.orbits.stability import finite_difference_jacobian, saltation_monodromy
+
+__all__ = [
+    "FlowResult",
+    "FlowState",
+    "NewtonResult",
+    "RefinedOrbit",
+    "continue_orbit",
+    "finite_difference_jacobian",
+    "flow",
+    "newton_fixed_point",
+    "refine_at",
+    "refine_orbit",
+    "refine_simulated",
+    "run_continue_command",
+    "saltation_monodromy",
+]
+
+
+def __getattr__(name: str):
+    # The command functions pull in matplotlib (the branch figure): import them on demand,
+    # so that `import wedgemc.orbits.flow` in a study worker stays light.
+    if name in ("refine_orbit", "run_continue_command"):
+        from wedgemc.orbits import commands
+
+        return getattr(commands, name)
+    raise AttributeError(f"module 'wedgemc.orbits' has no attribute {name!r}")

@@ -1,0 +1,257 @@
+"""Plain functions behind ``wedgemc orbit --refine`` and ``wedgemc continue CONFIG.toml``.
+
+Wiring into the CLI (``wedgemc/cli.py``):
+
+* ``orbit --refine``: after ``run_orbit_command`` returns ``result``, call
+  ``result.extra.update(refine_orbit(result))``; :meth:`OrbitResult.to_json_dict` then
+  carries the INTERFACE.md fields (``refined``, ``residual``, ``newton_iterations``,
+  ``eig_abs_max``, ``eigenvalues``, ``stable``) in ``--json``, and
+  :func:`format_refinement` gives the lines of the human summary.
+* ``continue CONFIG.toml [--parameter NAME] [--output DIR] [--check] [--quiet] [--json]``:
+  ``frame, folder, files = run_continue_command(args.config, parameter=args.parameter,
+  output=args.output, check=args.check, progress=...)``; print
+  :func:`format_continuation` (or ``continuation_json(frame, folder, files)`` with
+  ``--json``). Bad input raises :class:`~wedgemc.errors.ConfigError` (exit 2).
+* ``[classify] refine = true`` in a study: per periodic row,
+  ``instance_columns(refine_instance(params, initial, integrate, classify))``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from wedgemc.errors import ConfigError
+from wedgemc.model.params import PARAMETER_NAMES
+from wedgemc.orbits.continuation import continue_orbit
+from wedgemc.orbits.figures import write_branch_figure
+from wedgemc.orbits.periodic import RefinedOrbit, refine_simulated
+
+__all__ = ["REFINE_FIELDS", "continuation_json", "format_continuation", "format_refinement", "instance_columns",
+           "refine_fields", "refine_instance", "refine_orbit", "run_continue_command"]
+
+#: The ``--refine`` fields of ``wedgemc orbit --json`` (INTERFACE.md), in order.
+REFINE_FIELDS = ("refined", "residual", "newton_iterations", "eig_abs_max", "eigenvalues", "stable")
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if value is not None and math.isfinite(value) else None
+
+
+def refine_fields(orbit: RefinedOrbit) -> dict[str, Any]:
+    """The ``--refine`` fields of a refined orbit, as JSON-ready Python values.
+
+    Besides :data:`REFINE_FIELDS`: ``refine_reason`` (empty when refined),
+    ``eigenvalue_check`` (largest distance between the saltation and finite-difference
+    eigenvalues, ``None`` without a check), ``section_mode`` (the reduced coordinates the
+    eigenvalues refer to: free 4, stick 2, stuck 1) and ``refined_switching_point`` (the
+    first switching event after the section: ``t_mod_T``, ``phase``, ``event``, state).
+    """
+    refined = bool(orbit.converged and orbit.stability is not None)
+    newton = orbit.newton
+    eig = orbit.stability.eigenvalues if refined else []
+    out: dict[str, Any] = {
+        "refined": refined,
+        "residual": _finite(newton.residual) if newton is not None else None,
+        "newton_iterations": int(newton.iterations) if newton is not None else 0,
+        "eig_abs_max": _finite(orbit.eig_abs_max) if refined else None,
+        "eigenvalues": [[float(v.real), float(v.imag)] for v in eig],
+        "stable": bool(refined and orbit.stable),
+        "refine_reason": "" if refined else (orbit.reason or "not refined"),
+        "eigenvalue_check": _finite(orbit.eigenvalue_check) if refined else None,
+        "section_mode": orbit.state.mode.label if refined else None,
+    }
+    if refined:
+        point = orbit.switching_point()
+        out["refined_switching_point"] = {k: (v if isinstance(v, str) else _finite(v)) for k, v in point.items()}
+    return out
+
+
+def refine_orbit(result: Any, *, check: bool = True) -> dict[str, Any]:
+    """Newton refinement and stability of a simulated instance (``wedgemc orbit --refine``).
+
+    Parameters
+    ----------
+    result
+        The :class:`~wedgemc.orbit.OrbitResult` of :func:`wedgemc.simulate` (either engine).
+    check
+        Also compute the multipliers by finite differences (a few ms to a second) and
+        report their distance to the saltation ones as ``eigenvalue_check``.
+
+    Returns
+    -------
+    dict
+        ``refined`` (bool), ``residual`` (scaled max-norm of ``P^p(s) - s``),
+        ``newton_iterations``, ``eig_abs_max``, ``eigenvalues`` (list of ``[re, im]``,
+        decreasing modulus), ``stable`` (bool: all ``|lambda| < 1``), plus the extras of
+        :func:`refine_fields`. A non-periodic attractor, a word that changes during the
+        iteration or a Newton failure give ``refined = False`` and ``refine_reason``.
+    """
+    return refine_fields(refine_simulated(result, check=check))
+
+
+def refine_instance(params: Any, initial: Any = None, integrate: Any = None, classify: Any = None, *,
+                    check: bool = False) -> dict[str, Any]:
+    """Refinement fields of one instance given by its parameters (for ``[classify] refine``).
+
+    Integrates the instance with the reference engine (the ensemble engine keeps no events)
+    and returns :func:`refine_orbit` of it; :func:`instance_columns` turns the result into
+    instance-table columns.
+    """
+    from wedgemc.orbit import simulate
+
+    return refine_orbit(simulate(params, initial, engine="reference", integrate=integrate, classify=classify),
+                        check=check)
+
+
+def instance_columns(fields: dict[str, Any]) -> dict[str, Any]:
+    """Instance-table columns of ``[classify] refine = true`` from :func:`refine_orbit` fields.
+
+    ``refined`` (bool), ``residual``, ``newton_iterations``, ``eig_abs_max`` (float, NaN when
+    not refined), ``eig_re`` / ``eig_im`` (lists of float, decreasing modulus) and ``stable``.
+    """
+    nan = math.nan
+    return {
+        "refined": bool(fields["refined"]),
+        "residual": nan if fields["residual"] is None else float(fields["residual"]),
+        "newton_iterations": int(fields["newton_iterations"]),
+        "eig_abs_max": nan if fields["eig_abs_max"] is None else float(fields["eig_abs_max"]),
+        "eig_re": [float(re) for re, _ in fields["eigenvalues"]],
+        "eig_im": [float(im) for _, im in fields["eigenvalues"]],
+        "stable": bool(fields["stable"]),
+    }
+
+
+def format_refinement(fields: dict[str, Any]) -> list[str]:
+    """Lines for the human summary of ``wedgemc orbit --refine``."""
+    if not fields["refined"]:
+        return [f"refinement       not refined: {fields['refine_reason']}"]
+    eig = ", ".join(f"{re:.6g}{im:+.6g}j" if im else f"{re:.6g}" for re, im in fields["eigenvalues"])
+    lines = [f"refinement       residual {fields['residual']:.3g} after {fields['newton_iterations']} Newton steps",
+             f"multipliers      |lambda|max {fields['eig_abs_max']:.10g}  "
+             f"({'stable' if fields['stable'] else 'unstable'})"
+             f"   [{fields['section_mode']} section: {eig}]"]
+    if fields.get("eigenvalue_check") is not None:
+        lines.append(f"check            saltation vs finite differences: {fields['eigenvalue_check']:.2g}")
+    return lines
+
+
+def _pick_parameter(config: Any, parameter: str | None):
+    """The ``[vary]`` spec to continue along (the first model-parameter grid axis by default)."""
+    candidates = [spec for spec in config.vary if spec.name in PARAMETER_NAMES]
+    if parameter is None:
+        with_grid = [spec for spec in candidates if spec.n is not None]
+        if not with_grid:
+            raise ConfigError("vary", "(no grid axis of a model parameter)",
+                              "a [vary.NAME] table of a model parameter with `n` (and sampler = 'grid'): "
+                              "the grid to continue along")
+        return with_grid[0]
+    name = "theta" if parameter == "theta_deg" else parameter
+    for spec in candidates:
+        if spec.name == name:
+            return spec
+    raise ConfigError("--parameter", parameter, "one of the varied model parameters: "
+                      + (", ".join(spec.name for spec in candidates) or "(none in [vary])"))
+
+
+def run_continue_command(config_path: str | Path, *, parameter: str | None = None, output: str | Path | None = None,
+                         check: bool = False, figures: bool = True, max_halvings: int = 6,
+                         progress: Callable[[int, int], None] | None = None) -> tuple[pd.DataFrame, Path, list[Path]]:
+    """``wedgemc continue CONFIG.toml``: follow a refined orbit along a ``[vary]`` grid axis.
+
+    The parameter's grid is ``[vary.NAME]``'s ``grid_axis()``; every other parameter stays at
+    its ``[model]`` value (other ``[vary]`` tables are ignored). The branch starts at the
+    grid value nearest to the ``[model]`` value of the parameter, from the attractor that a
+    simulation with the config's ``[initial]``, ``[integrate]`` and ``[classify]`` finds
+    there, and is followed in both directions (:func:`~wedgemc.orbits.continuation.continue_orbit`).
+
+    Parameters
+    ----------
+    config_path
+        A study config (TOML).
+    parameter
+        Which varied parameter (default: the first ``[vary]`` grid axis of a model parameter).
+    output
+        Output folder (default ``runs/continue-<study name>``).
+    check
+        Finite-difference check of the multipliers at every point.
+    figures
+        Write ``continuation.png``.
+    max_halvings
+        Step halvings before a branch is given up.
+    progress
+        ``progress(done, total)`` after each grid value (for a progress bar).
+
+    Returns
+    -------
+    frame : DataFrame
+        The branch table (:data:`~wedgemc.orbits.continuation.BRANCH_COLUMNS`).
+    folder : Path
+        The output folder.
+    files : list of Path
+        ``continuation.parquet`` and (with ``figures``) ``continuation.png``.
+
+    Raises
+    ------
+    ConfigError
+        Unreadable or invalid config, no grid axis, unknown ``parameter``.
+    """
+    from wedgemc.study.config import load_config
+
+    config = load_config(config_path)
+    spec = _pick_parameter(config, parameter)
+    grid = spec.grid_axis()
+    frame = continue_orbit(config.params, spec.name, grid, initial=config.initial, integrate=config.integrate,
+                           classify=config.classify, max_halvings=max_halvings, check=check, progress=progress)
+    folder = Path(output) if output is not None else Path("runs") / f"continue-{config.study.name}"
+    folder.mkdir(parents=True, exist_ok=True)
+    files = [_atomic(folder / "continuation.parquet", lambda path: frame.to_parquet(path, index=False))]
+    if figures:
+        title = f"{config.study.name}: continuation along {spec.name}"
+        files.append(_atomic(folder / "continuation.png",
+                             lambda path: write_branch_figure(frame, path, spec.name, title)))
+    return frame, folder, files
+
+
+def _atomic(path: Path, write: Callable[[Path], Any]) -> Path:
+    """Write through a temporary name and rename, so no truncated file is left behind."""
+    temporary = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
+    write(temporary)
+    os.replace(temporary, path)
+    return path
+
+
+def format_continuation(frame: pd.DataFrame, folder: Path) -> list[str]:
+    """Lines of the human summary of ``wedgemc continue``."""
+    parameter = frame.attrs.get("parameter") or (frame["parameter"].iloc[0] if len(frame) else "?")
+    refined = frame[frame["refined"]]
+    lines = [f"continuation along {parameter}: {int(frame['grid'].sum())} grid values, "
+             f"{len(refined)} refined points on {frame['branch'].nunique()} branch(es)"]
+    for _, row in frame[frame["bifurcation"] != ""].iterrows():
+        lines.append(f"  {row['bifurcation']:<18} at {parameter} = {row['value']:.10g}   {row['structure']}   "
+                     f"{row['note']}")
+    lines.append(f"written to {folder}")
+    return lines
+
+
+def continuation_json(frame: pd.DataFrame, folder: Path, files: list[Path]) -> str:
+    """The ``--json`` object of ``wedgemc continue``: the bifurcations, the output files, the counts."""
+    marked = frame[frame["bifurcation"] != ""]
+    payload = {
+        "parameter": frame.attrs.get("parameter"),
+        "points": int(len(frame)), "refined": int(frame["refined"].sum()),
+        "branches": int(frame["branch"].nunique()),
+        "bifurcations": [
+            {"type": row["bifurcation"], "value": float(row["value"]), "structure": row["structure"],
+             "critical": [_finite(row["critical_re"]), _finite(row["critical_im"])], "note": row["note"]}
+            for _, row in marked.iterrows()
+        ],
+        "output": str(folder), "files": [str(f) for f in files],
+    }
+    return json.dumps(payload)
