@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import traceback
 from collections.abc import Sequence
@@ -49,6 +50,25 @@ def build_parser() -> argparse.ArgumentParser:
     orbit.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     orbit.add_argument("--quiet", action="store_true", help="no progress output")
 
+    study = commands.add_parser("study", help="sample, integrate and classify a study; write shards and atlas")
+    study.add_argument("config", type=Path, help="TOML study config")
+    study.add_argument("--output", type=Path, default=None, help="output folder (default: study.output, "
+                       "runs/<name>)")
+    again = study.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true", help="continue an interrupted study in the output folder")
+    again.add_argument("--force", action="store_true", help="replace the study in the output folder")
+    study.add_argument("--arch", choices=("cpu", "cuda"), default=None, help="Taichi architecture "
+                       "(default: execution.arch)")
+    study.add_argument("--backend", choices=("local", "dask"), default=None,
+                       help="run shards here or as Dask tasks (default: execution.backend)")
+    study.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="Dask scheduler address (implies --backend dask; none: a local cluster)")
+    study.add_argument("--instances", type=int, default=None, metavar="N", help="override study.instances")
+    study.add_argument("--engine", choices=("taichi", "reference"), default=None,
+                       help="integrator (default: taichi when available, else reference)")
+    study.add_argument("--quiet", action="store_true", help="no progress bar")
+    study.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+
     validate = commands.add_parser("validate", help="check a config and print the resolved study")
     validate.add_argument("config", type=Path)
     validate.add_argument("--json", action="store_true", help="print the resolved config as JSON")
@@ -62,7 +82,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_BAD_INPUT
-    handlers = {"orbit": _orbit, "validate": _validate}
+    handlers = {"orbit": _orbit, "study": _study, "validate": _validate}
     try:
         return handlers[args.command](args)
     except ConfigError as error:
@@ -116,6 +136,66 @@ def _print_orbit_summary(result: Any, folder: Path) -> None:
         table = events[["t", "phase", "event", "label", "x1", "y1", "x2", "y2", "N"]]
         print(table.to_string(index=False, float_format=lambda v: f"{v:.10g}"))
     print(f"\nwritten to {folder}")
+
+
+# --------------------------------------------------------------------- study
+def _study(args: argparse.Namespace) -> int:
+    from wedgemc.study.config import load_config
+    from wedgemc.study.runner import StudyError, format_summary, run_study
+
+    backend = args.backend or ("dask" if args.scheduler else None)
+    # --backend local runs here: a scheduler address in the file does not apply then.
+    scheduler = "" if backend == "local" and args.scheduler is None else args.scheduler
+    config = load_config(args.config, overrides={"instances": args.instances, "arch": args.arch,
+                                                 "backend": backend, "scheduler": scheduler})
+    try:
+        with _StdoutToStderr(args.json):
+            summary = run_study(config, output=args.output, resume=args.resume, force=args.force,
+                                engine=args.engine, quiet=args.quiet)
+    except StudyError as error:
+        if error.summary is not None:
+            _print_study_summary(error.summary, args.json, format_summary)
+        print(f"wedgemc: error: {error}", file=sys.stderr)
+        return EXIT_FAILURE
+    _print_study_summary(summary, args.json, format_summary)
+    return EXIT_OK if summary.complete else EXIT_FAILURE
+
+
+def _print_study_summary(summary: Any, as_json: bool, formatter: Any) -> None:
+    if as_json:
+        print(json.dumps(summary.to_dict(), default=str))
+    else:
+        print(formatter(summary))
+
+
+class _StdoutToStderr:
+    """With --json, stdout carries only the JSON object: anything else written to it while
+    the study runs (Taichi's banner and C++ log lines, worker output) goes to stderr."""
+
+    def __init__(self, active: bool) -> None:
+        self.active = active
+        self.saved: int | None = None
+
+    def __enter__(self) -> None:
+        if not self.active:
+            return
+        sys.stdout.flush()
+        self.python = sys.stdout
+        sys.stdout = sys.stderr
+        try:
+            self.saved = os.dup(1)
+            os.dup2(2, 1)
+        except OSError:
+            self.saved = None
+
+    def __exit__(self, *exc: object) -> None:
+        if not self.active:
+            return
+        sys.stderr.flush()
+        if self.saved is not None:
+            os.dup2(self.saved, 1)
+            os.close(self.saved)
+        sys.stdout = self.python
 
 
 # ------------------------------------------------------------------ validate

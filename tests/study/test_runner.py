@@ -209,6 +209,15 @@ def test_resume_of_an_empty_folder_starts_the_study(tmp_path):
     assert summary.complete and summary.shards_computed == 1
 
 
+def test_a_kill_before_the_first_manifest_leaves_a_reusable_folder(tmp_path):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    stray = folder / ".manifest.json.tmp-1f-00c0ffee"  # all that a kill at that moment leaves
+    stray.write_text('{"format": ')
+    summary = run_study(make_config(study={"instances": 3}), output=folder, engine=ENGINE, quiet=True)
+    assert summary.complete and not stray.exists()
+
+
 # --------------------------------------------------------------------------- failing shards
 def failing_shard(monkeypatch, index: int):
     real = runner.compute_shard

@@ -108,8 +108,10 @@ def test_fixed_parameters_and_initial_values_come_from_the_config():
                          atlas={"axes": ["mu"], "bins": [3]})
     frame = sample_instances(config, 0, 5)
     assert (frame["m1"] == PRESETS["field"]["m1"]).all() and (frame["theta"] == math.radians(30.0)).all()
-    assert frame[["t0", "x1_0", "y1_0", "x2_0", "y2_0"]].drop_duplicates().values.tolist() == [[0.5, 0.01, 0.2, -0.01, 0.0]]
-    varied = make_config(study={"instances": 30}, vary={"y1": {"low": -1.0, "high": 1.0}, "mu": {"low": 0.1, "high": 0.2}},
+    initial = frame[["t0", "x1_0", "y1_0", "x2_0", "y2_0"]].drop_duplicates().values.tolist()
+    assert initial == [[0.5, 0.01, 0.2, -0.01, 0.0]]
+    varied = make_config(study={"instances": 30},
+                         vary={"y1": {"low": -1.0, "high": 1.0}, "mu": {"low": 0.1, "high": 0.2}},
                          initial={"x1": 0.0, "x2": -0.1}, atlas={"axes": ["mu"], "bins": [3]})
     frame = sample_instances(varied, 0, 30)
     assert frame["y1_0"].nunique() == 30 and (frame["x2_0"] == -0.1).all()
@@ -117,9 +119,8 @@ def test_fixed_parameters_and_initial_values_come_from_the_config():
 
 def test_default_initial_state_is_each_rows_static_equilibrium():
     # B0 and g varied: some rows have FREE equilibria, others the contact equilibrium.
-    config = make_config(study={"instances": 200}, model={"preset": "field"}, vary={"B0": {"low": -2e5, "high": 2e5},
-                                                          "g": {"low": 0.0, "high": 9.81}, "m2": {"low": 50.0, "high": 5000.0}},
-                         atlas=None)
+    vary = {"B0": {"low": -2e5, "high": 2e5}, "g": {"low": 0.0, "high": 9.81}, "m2": {"low": 50.0, "high": 5000.0}}
+    config = make_config(study={"instances": 200}, model={"preset": "field"}, vary=vary, atlas=None)
     frame = sample_instances(config, 0, 200)
     for row in frame.itertuples():
         params = Parameters(**{name: getattr(row, name) for name in PARAMETER_NAMES})

@@ -1,0 +1,336 @@
+"""``run_study``: config -> samples -> engine -> classifier -> Parquet shards -> atlas.
+
+The pipeline of ARCHITECTURE.md, made safe to run for hours:
+
+1. The whole config and every sampled instance are validated before anything is
+   written (:func:`wedgemc.study.sampling.validate_samples`).
+2. The output folder is opened under the rules of :mod:`wedgemc.study.manifest`
+   (refuse a non-empty folder, resume only the same config, force only a study folder).
+3. The instances are cut into shards of ``execution.batch_size``; each shard is
+   sampled, integrated, classified and written atomically as
+   ``instances/part-NNNNN.parquet`` (:func:`compute_shard`), then recorded in
+   ``manifest.json`` — locally one after the other, or as Dask tasks
+   (:mod:`wedgemc.distributed`).
+4. A shard that raises is reported with its instance range; ``execution.on_shard_error``
+   decides: ``"stop"`` ends the study (:class:`StudyError`, exit 1, finished shards
+   kept), ``"continue"`` records the failure and goes on (``--resume`` retries it).
+5. With ``[atlas]``, the shards are aggregated out of core into ``atlas/atlas.parquet``.
+
+Because an instance depends only on the seed and its index, the instance table is the
+same for any batch size, backend, worker count or number of interruptions.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import traceback
+import warnings
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from wedgemc.atlas.shards import shard_path, write_shard
+from wedgemc.errors import ConfigError, WedgemcError
+from wedgemc.study.config import StudyConfig, load_config
+from wedgemc.study.manifest import (
+    STATUS_LABELS, Manifest, ShardFailure, ShardRange, ShardRecord, open_study_folder, shard_identity,
+    shard_ranges, status_counts, utc_now,
+)
+from wedgemc.study.progress import ProgressArgument, make_progress
+from wedgemc.study.sampling import sample_instances, validate_samples
+
+ENGINES = ("taichi", "reference")
+
+
+class StudyError(WedgemcError):
+    """A study stopped at a failed shard (``on_shard_error = "stop"``); ``summary`` says how far it got."""
+
+    def __init__(self, message: str, summary: "StudySummary | None" = None) -> None:
+        super().__init__(message)
+        self.summary = summary
+
+
+@dataclass(frozen=True)
+class StudySummary:
+    """What :func:`run_study` did.
+
+    Attributes
+    ----------
+    name, output, manifest
+        Study name, output folder and its ``manifest.json``.
+    instances
+        Instances of the whole study; ``instances_done`` of them are on disk.
+    counts
+        Instances per status over the shards on disk.
+    stuck_prone
+        Stuck-prone instances over the shards on disk.
+    n_shards, shards_computed, shards_kept
+        Shards of the study, computed in this run, kept from an earlier run.
+    failed_shards
+        The failures of this run (index, start, stop, error).
+    computed_instances, seconds
+        Instances integrated in this run and its wall-clock time (atlas included).
+    engine, backend
+        What computed them.
+    atlas
+        ``atlas/atlas.parquet``, or ``None`` without ``[atlas]``.
+    """
+
+    name: str
+    output: Path
+    manifest: Path
+    instances: int
+    instances_done: int
+    counts: dict[str, int]
+    stuck_prone: int
+    n_shards: int
+    shards_computed: int
+    shards_kept: int
+    computed_instances: int
+    seconds: float
+    engine: str
+    backend: str
+    atlas: Path | None = None
+    failed_shards: tuple[dict[str, Any], ...] = field(default=())
+
+    @property
+    def complete(self) -> bool:
+        """Every instance of the study is on disk."""
+        return self.instances_done == self.instances
+
+    @property
+    def stuck_prone_share(self) -> float:
+        return self.stuck_prone / self.instances_done if self.instances_done else float("nan")
+
+    @property
+    def instances_per_second(self) -> float:
+        return self.computed_instances / self.seconds if self.seconds > 0 else 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary (the ``wedgemc study --json`` object)."""
+        out = asdict(self)
+        out.update(output=str(self.output), manifest=str(self.manifest),
+                   atlas=None if self.atlas is None else str(self.atlas), failed_shards=list(self.failed_shards),
+                   complete=self.complete, stuck_prone_share=None if not self.instances_done
+                   else self.stuck_prone_share, instances_per_second=self.instances_per_second)
+        return out
+
+
+def default_engine() -> str:
+    """``"taichi"`` when the Taichi ensemble engine imports, else ``"reference"``."""
+    try:
+        import wedgemc.engine.ensemble  # noqa: F401
+    except ImportError:
+        return "reference"
+    return "taichi"
+
+
+def start_engine(engine: str, config: StudyConfig) -> None:
+    """Start the engine's runtime for this process with the study's ``[execution]`` settings.
+
+    Taichi is started once per process (``ti.init`` resets everything when repeated); doing
+    it here, before the first shard, makes ``execution.cpu_threads`` apply. Later calls
+    are no-ops (another ``arch`` in the same process is an error of the engine).
+    """
+    if engine != "taichi":
+        return
+    try:
+        from wedgemc.engine.runtime import ensure_taichi
+    except ImportError:  # an engine without a separate runtime module starts itself
+        return
+    ensure_taichi(config.execution.arch, config.execution.cpu_threads)
+
+
+# --------------------------------------------------------------------------- one shard
+def compute_shard(config: StudyConfig, folder: Path, shard: ShardRange, *, engine: str, sha256: str,
+                  progress: Callable[[int], None] | None = None) -> ShardRecord:
+    """Sample, integrate, classify and write one shard; the unit of work of every backend.
+
+    Returns the manifest record of the shard; the file is on disk (atomically) when it returns.
+    """
+    from wedgemc.ensemble import integrate_ensemble
+
+    started = time.perf_counter()
+    samples = sample_instances(config, shard.start, shard.stop)
+    table = integrate_ensemble(samples, config.integrate, config.classify, engine=engine,
+                               arch=config.execution.arch, batch_size=config.execution.batch_size,
+                               progress=progress)
+    if len(table) != shard.stop - shard.start:
+        raise RuntimeError(f"the engine returned {len(table)} rows for {shard.stop - shard.start} instances")
+    path = shard_path(folder, shard.index)
+    write_shard(table, path, shard_identity(sha256, shard))
+    return ShardRecord(index=shard.index, start=shard.start, stop=shard.stop, rows=len(table),
+                       counts=status_counts(table["status"]), stuck_prone=int(table["stuck_prone"].sum()),
+                       seconds=round(time.perf_counter() - started, 6))
+
+
+# --------------------------------------------------------------------------- the study
+def run_study(config: StudyConfig | str | Path, output: str | Path | None = None, resume: bool = False,
+              force: bool = False, engine: str | None = None, progress: ProgressArgument = None,
+              quiet: bool = False) -> StudySummary:
+    """Run a study end to end (INTERFACE.md ``wedgemc study``, Python API).
+
+    Parameters
+    ----------
+    config
+        A :class:`StudyConfig` or the path of a config file.
+    output
+        Output folder (default ``study.output``, i.e. ``runs/<name>``).
+    resume
+        Continue an interrupted study in ``output``: finished shards are kept, the result
+        is identical to an uninterrupted run. An empty or missing folder just starts.
+    force
+        Replace the study in ``output`` (only a folder with a wedgemc ``manifest.json``,
+        or an empty one; only wedgemc's files are deleted).
+    engine
+        ``"taichi"`` or ``"reference"``; ``None``: Taichi when available.
+    progress
+        ``None``: a progress bar on stderr when it is a terminal and not ``quiet``;
+        ``True``/``False``: force it on/off; a callable: called with each number of
+        instances finished.
+    quiet
+        No progress bar and no messages on stderr except errors.
+
+    Returns
+    -------
+    StudySummary
+
+    Raises
+    ------
+    ConfigError
+        Bad config, bad sampled instance or unusable output folder; nothing written.
+    StudyError
+        A shard failed with ``execution.on_shard_error = "stop"``.
+    """
+    if not isinstance(config, StudyConfig):
+        config = load_config(config)
+    engine = engine or default_engine()
+    if engine not in ENGINES:
+        raise ConfigError("engine", engine, "one of " + ", ".join(map(repr, ENGINES)))
+    folder = Path(output if output is not None else config.study.output).expanduser().resolve()
+    if config.output.switching and not quiet:
+        warnings.warn("[output] switching = true: switching-point shards are not written yet "
+                      "(they need the engine's switching output)", stacklevel=2)
+    total = validate_samples(config)
+    manifest = open_study_folder(folder, config, engine=engine, total=total, resume=resume, force=force)
+    kept = len(manifest.shards)
+    pending = [s for s in shard_ranges(total, config.execution.batch_size) if s.index not in manifest.shards]
+    run = {"started": utc_now(), "finished": None, "backend": config.execution.backend,
+           "resumed": bool(manifest.runs), "shards_computed": 0, "instances_computed": 0}
+    manifest.runs.append(run)
+    manifest.state, manifest.finished = "running", None
+    manifest.write()
+    started = time.perf_counter()
+    failures: list[ShardFailure] = []
+    bar = make_progress(total, sum(r.rows for r in manifest.shards.values()), progress, quiet,
+                        label=config.study.name)
+
+    def record(result: ShardRecord) -> None:
+        manifest.add_shard(result)
+        run["shards_computed"] += 1
+        run["instances_computed"] += result.rows
+        manifest.write()
+
+    def fail(shard: ShardRange, error: BaseException) -> None:
+        failure = ShardFailure(index=shard.index, start=shard.start, stop=shard.stop,
+                               error=f"{type(error).__name__}: {error}",
+                               traceback="".join(traceback.format_exception(error)))
+        failures.append(failure)
+        manifest.failures[shard.index] = failure
+        manifest.write()
+        print(f"wedgemc: {failure.describe()}", file=sys.stderr)
+
+    stop_on_error = config.execution.on_shard_error == "stop"
+    try:
+        with bar:
+            if config.execution.backend == "dask":
+                from wedgemc.distributed import run_shards_dask
+
+                run_shards_dask(config, folder, pending, engine=engine, sha256=manifest.config_sha256,
+                                on_result=lambda r: (record(r), bar.update(r.rows)), on_failure=fail,
+                                stop_on_error=stop_on_error)
+            else:
+                if pending:
+                    start_engine(engine, config)
+                _run_local(config, folder, pending, engine, manifest.config_sha256, bar, record, fail,
+                           stop_on_error)
+    except BaseException:
+        manifest.state = "interrupted"
+        run["finished"] = utc_now()
+        manifest.write()
+        raise
+    complete = len(manifest.shards) == manifest.n_shards
+    atlas = None
+    if config.atlas is not None and manifest.shards:
+        from wedgemc.atlas.aggregate import build_atlas
+
+        paths = [folder / manifest.shards[i].path for i in sorted(manifest.shards)]
+        atlas = build_atlas(config, folder, paths)
+        manifest.atlas = str(atlas.relative_to(folder))
+    manifest.state = "complete" if complete else ("failed" if failures else "incomplete")
+    run["finished"] = manifest.finished = utc_now()
+    if not complete:
+        manifest.finished = None
+    manifest.write()
+    summary = _summary(manifest, config, kept, run, time.perf_counter() - started, atlas, failures)
+    if failures and stop_on_error:
+        raise StudyError(failures[0].describe() + f"; {len(manifest.shards)} of {manifest.n_shards} shards are "
+                         f"on disk in {folder} (fix the cause, then run again with --resume)", summary)
+    return summary
+
+
+def _run_local(config: StudyConfig, folder: Path, pending: list[ShardRange], engine: str, sha256: str,
+               bar: Any, record: Callable[[ShardRecord], None],
+               fail: Callable[[ShardRange, BaseException], None], stop_on_error: bool) -> None:
+    for shard in pending:
+        try:
+            result = compute_shard(config, folder, shard, engine=engine, sha256=sha256, progress=bar.update)
+        except Exception as error:  # a shard failure; KeyboardInterrupt and SystemExit pass through
+            fail(shard, error)
+            if stop_on_error:
+                return
+            continue
+        record(result)
+
+
+def _summary(manifest: Manifest, config: StudyConfig, kept: int, run: dict[str, Any], seconds: float,
+             atlas: Path | None, failures: list[ShardFailure]) -> StudySummary:
+    data = manifest.to_dict()
+    return StudySummary(
+        name=manifest.name, output=manifest.folder, manifest=manifest.path, instances=manifest.instances,
+        instances_done=data["instances_done"], counts=data["counts"], stuck_prone=data["stuck_prone"],
+        n_shards=manifest.n_shards, shards_computed=run["shards_computed"], shards_kept=kept,
+        computed_instances=run["instances_computed"], seconds=seconds, engine=manifest.engine,
+        backend=config.execution.backend, atlas=atlas,
+        failed_shards=tuple({k: v for k, v in asdict(f).items() if k != "traceback"} for f in failures),
+    )
+
+
+def format_summary(summary: StudySummary) -> str:
+    """The human summary ``wedgemc study`` prints."""
+    done = summary.instances_done
+    lines = [f"study {summary.name}: {done} of {summary.instances} instances "
+             f"({summary.shards_computed} shards computed, {summary.shards_kept} kept, {summary.n_shards} in all)"
+             f"   [engine {summary.engine}, backend {summary.backend}]"]
+    shares = "   ".join(f"{label} {summary.counts.get(label, 0)} ({100 * summary.counts.get(label, 0) / done:.1f}%)"
+                        for label in STATUS_LABELS if done)
+    lines.append(f"status         {shares or '-'}")
+    if done:
+        lines.append(f"stuck-prone    {summary.stuck_prone} ({100 * summary.stuck_prone_share:.1f}%)")
+    lines.append(f"runtime        {summary.seconds:.1f} s   ({summary.instances_per_second:,.1f} instances/s "
+                 f"over {summary.computed_instances} computed)")
+    lines.append(f"output         {summary.output}")
+    if summary.atlas is not None:
+        lines.append(f"atlas          {summary.atlas}")
+    for failure in summary.failed_shards:
+        lines.append(f"FAILED         shard {failure['index']} (instances {failure['start']}..{failure['stop'] - 1}):"
+                     f" {failure['error']}")
+    if not summary.complete:
+        lines.append("incomplete     run again with --resume to compute the missing shards")
+    return "\n".join(lines)
+
+
+__all__ = ["ENGINES", "StudyError", "StudySummary", "compute_shard", "default_engine", "format_summary",
+           "run_study", "start_engine"]
