@@ -84,3 +84,31 @@ def test_validate_prints_the_resolved_config(capsys):
     resolved = json.loads(capsys.readouterr().out)
     assert resolved["model"]["Omega"] == 1.35 and resolved["model"]["m1"] == 3.0
     assert resolved["integrate"]["steps_per_period"] == 256
+
+
+def test_orbit_refine_reports_newton_and_stability(tmp_path):
+    done = run_cli("orbit", str(STUDIES / "orbit_generic_omega6.toml"), "--json", "--refine", "--engine",
+                   "reference", "--output", str(tmp_path), "--no-figures")
+    assert done.returncode == 0, done.stderr
+    payload = json.loads(done.stdout)
+    assert payload["refined"] is True and payload["stable"] is True
+    assert payload["residual"] < 1e-12 and payload["newton_iterations"] >= 1
+    assert payload["eig_abs_max"] == pytest.approx(max(abs(complex(*e)) for e in payload["eigenvalues"]))
+
+
+def test_continue_detects_the_period_doubling_of_g02(tmp_path):
+    """G02's parameter set along Omega: P_{5} doubles to P_{5^2} near Omega = 6.342."""
+    config = tmp_path / "sweep.toml"
+    config.write_text(
+        "[study]\nname='pd'\nseed=1\nsampler='grid'\n"
+        "[model]\nm1=4.037066\nm2=1.831393\nr1=0.104852\nr2=0.077623\nk1=27.340907\nk2=10.064733\n"
+        "A0=21.544551\nmu=0.077941\ntheta=0.687391\ne=0.587952\nOmega=6.3\n"
+        "[vary.Omega]\nlow=6.2\nhigh=6.45\nn=6\n")
+    done = run_cli("continue", str(config), "--json", "--output", str(tmp_path / "out"))
+    assert done.returncode == 0, done.stderr
+    branch = pd.read_parquet(tmp_path / "out" / "continuation.parquet")
+    assert (tmp_path / "out" / "continuation.png").stat().st_size > 0
+    doubling = branch[branch["bifurcation"] == "period_doubling"]
+    assert len(doubling) >= 1
+    assert (doubling["parameter"] == "Omega").all()
+    assert doubling["value"].iloc[0] == pytest.approx(6.3422, abs=1e-3)

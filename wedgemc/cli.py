@@ -47,6 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="integrator (default: taichi when available, else reference)")
     orbit.add_argument("--output", type=Path, default=None, help="output folder (default runs/orbit-<name>)")
     orbit.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    orbit.add_argument("--refine", action="store_true",
+                       help="Newton refinement and stability of a periodic attractor")
     orbit.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     orbit.add_argument("--quiet", action="store_true", help="no progress output")
 
@@ -69,6 +71,15 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--quiet", action="store_true", help="no progress bar")
     study.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
 
+    follow = commands.add_parser("continue", help="follow a refined periodic orbit along a [vary] grid axis")
+    follow.add_argument("config", type=Path, help="TOML config with a [vary.NAME] grid axis (n = ...)")
+    follow.add_argument("--parameter", default=None, help="which [vary] axis (default: the only one)")
+    follow.add_argument("--output", type=Path, default=None, help="output folder (default runs/continue-<name>)")
+    follow.add_argument("--check", action="store_true",
+                        help="also check every multiplier by finite differences of the exact flow")
+    follow.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    follow.add_argument("--quiet", action="store_true", help="no progress output")
+
     validate = commands.add_parser("validate", help="check a config and print the resolved study")
     validate.add_argument("config", type=Path)
     validate.add_argument("--json", action="store_true", help="print the resolved config as JSON")
@@ -82,7 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_BAD_INPUT
-    handlers = {"orbit": _orbit, "study": _study, "validate": _validate}
+    handlers = {"orbit": _orbit, "study": _study, "continue": _continue, "validate": _validate}
     try:
         return handlers[args.command](args)
     except ConfigError as error:
@@ -107,7 +118,7 @@ def _orbit(args: argparse.Namespace) -> int:
         raise ConfigError("--periods", args.periods, "an integer >= 1")
     result, folder, files = run_orbit_command(
         args.config, periods=args.periods, engine=args.engine, output=args.output,
-        figures=not args.no_figures,
+        figures=not args.no_figures, refine=args.refine,
     )
     if args.json:
         payload = result.to_json_dict()
@@ -130,6 +141,11 @@ def _print_orbit_summary(result: Any, folder: Path) -> None:
           "   (per wedge, per forcing period)")
     print(f"bolster x1       [{s['x1_min']:.6g}, {s['x1_max']:.6g}]    "
           f"accel1 [{s['accel1_min']:.6g}, {s['accel1_max']:.6g}]")
+    if "refined" in result.extra:
+        from wedgemc.orbits.commands import format_refinement
+
+        for line in format_refinement(result.extra):
+            print(line)
     events = result.last_period_events()
     print(f"\nswitching events of the last period ({len(events)}):")
     if len(events):
@@ -196,6 +212,24 @@ class _StdoutToStderr:
             os.dup2(self.saved, 1)
             os.close(self.saved)
         sys.stdout = self.python
+
+
+# ------------------------------------------------------------------ continue
+def _continue(args: argparse.Namespace) -> int:
+    from wedgemc.orbits.commands import continuation_json, format_continuation, run_continue_command
+
+    def progress(done: int, total: int) -> None:
+        if not args.quiet and not args.json and sys.stderr.isatty():
+            print(f"\rcontinuation: {done}/{total} parameter values", end="", file=sys.stderr, flush=True)
+
+    frame, folder, files = run_continue_command(args.config, parameter=args.parameter, output=args.output,
+                                                check=args.check, progress=progress)
+    if args.json:
+        print(continuation_json(frame, folder, files))
+    else:
+        for line in format_continuation(frame, folder):
+            print(line)
+    return EXIT_OK
 
 
 # ------------------------------------------------------------------ validate

@@ -28,10 +28,13 @@ def default_engine() -> str:
 
 
 def run_orbit_command(config_path: Path, *, periods: int | None = None, engine: str | None = None,
-                      output: Path | None = None, figures: bool = True) -> tuple[OrbitResult, Path, list[Path]]:
+                      output: Path | None = None, figures: bool = True,
+                      refine: bool = False) -> tuple[OrbitResult, Path, list[Path]]:
     """Load ``config_path``, simulate its ``[model]``/``[initial]`` instance and write the outputs.
 
-    Returns the result, the output folder and the files written.
+    ``refine`` (or ``[classify] refine = true``) adds Newton refinement and stability
+    (``wedgemc.orbits``) to the result's fields. Returns the result, the output folder
+    and the files written.
     """
     from wedgemc.study.config import load_config
 
@@ -39,6 +42,10 @@ def run_orbit_command(config_path: Path, *, periods: int | None = None, engine: 
     engine = engine or default_engine()
     result = simulate(config.params, config.initial, periods="auto" if periods is None else periods,
                       engine=engine, integrate=config.integrate, classify=config.classify)
+    if refine or config.classify.refine:
+        from wedgemc.orbits.commands import refine_orbit
+
+        result.extra.update(refine_orbit(result))
     folder = Path(output) if output is not None else Path("runs") / f"orbit-{config.study.name}"
     folder.mkdir(parents=True, exist_ok=True)
     files = [
