@@ -56,6 +56,19 @@ def _column_type(name: str) -> pa.DataType:
 INSTANCE_SCHEMA: pa.Schema = pa.schema([pa.field(name, _column_type(name), nullable=name in _STRING_COLUMNS)
                                         for name in INSTANCE_TABLE_COLUMNS])
 
+#: Extra columns of ``[classify] refine = true`` (issue 5): Newton refinement and stability
+#: of periodic rows (``refined`` False and NaN elsewhere); eigenvalues as lists.
+REFINE_FIELDS: tuple[pa.Field, ...] = (
+    pa.field("refined", pa.bool_(), nullable=False), pa.field("residual", pa.float64(), nullable=False),
+    pa.field("newton_iterations", pa.int32(), nullable=False),
+    pa.field("eig_abs_max", pa.float64(), nullable=False),
+    pa.field("eig_re", pa.list_(pa.float64()), nullable=False),
+    pa.field("eig_im", pa.list_(pa.float64()), nullable=False),
+    pa.field("stable", pa.bool_(), nullable=False),
+)
+#: Schema of the shards of a study with ``[classify] refine = true``.
+REFINED_INSTANCE_SCHEMA: pa.Schema = pa.schema(list(INSTANCE_SCHEMA) + list(REFINE_FIELDS))
+
 _SHARD_PATTERN = re.compile(r"part-(\d{5,})\.parquet")
 _TEMPORARY_PATTERN = re.compile(r"\..+\.tmp-[0-9a-f]+-[0-9a-f]+")
 
@@ -154,16 +167,18 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 def instance_arrow_table(frame: pd.DataFrame, metadata: Mapping[str, Any] | None = None) -> pa.Table:
     """An instance DataFrame as an Arrow table with :data:`INSTANCE_SCHEMA`.
 
-    Extra columns of ``frame`` are dropped; a missing column is an error.
+    With a ``refined`` column (``[classify] refine = true``) the table has
+    :data:`REFINED_INSTANCE_SCHEMA`. Other extra columns of ``frame`` are dropped; a
+    missing column is an error.
     """
-    missing = [c for c in INSTANCE_TABLE_COLUMNS if c not in frame.columns]
+    schema = REFINED_INSTANCE_SCHEMA if "refined" in frame.columns else INSTANCE_SCHEMA
+    missing = [c for c in schema.names if c not in frame.columns]
     if missing:
         raise ValueError(f"instance table lacks the columns {missing}")
     # from_pandas only for strings (None -> null): float NaN must stay NaN, not become null.
-    arrays = [pa.array(frame[name].to_numpy(), type=INSTANCE_SCHEMA.field(name).type,
-                       from_pandas=name in _STRING_COLUMNS)
-              for name in INSTANCE_TABLE_COLUMNS]
-    schema = INSTANCE_SCHEMA
+    arrays = [pa.array(list(frame[name]) if pa.types.is_list(schema.field(name).type) else frame[name].to_numpy(),
+                       type=schema.field(name).type, from_pandas=name in _STRING_COLUMNS)
+              for name in schema.names]
     if metadata is not None:
         schema = schema.with_metadata({METADATA_KEY: json.dumps(dict(metadata), sort_keys=True).encode()})
     return pa.Table.from_arrays(arrays, schema=schema)
@@ -198,7 +213,7 @@ def read_shard_identity(path: str | Path) -> dict[str, Any] | None:
     except (OSError, pa.ArrowException, ValueError):
         return None
     raw = (schema.metadata or {}).get(METADATA_KEY)
-    if raw is None or schema.remove_metadata() != INSTANCE_SCHEMA:
+    if raw is None or schema.remove_metadata() not in (INSTANCE_SCHEMA, REFINED_INSTANCE_SCHEMA):
         return None
     try:
         identity = json.loads(raw)
@@ -218,6 +233,6 @@ def read_instances(paths: list[Path] | list[str], columns: list[str] | None = No
     return pa.concat_tables(tables).replace_schema_metadata(None).to_pandas()
 
 
-__all__ = ["INSTANCE_SCHEMA", "INSTANCES_DIR", "METADATA_KEY", "atomic_write", "atomic_write_text",
+__all__ = ["INSTANCE_SCHEMA", "REFINED_INSTANCE_SCHEMA", "REFINE_FIELDS", "INSTANCES_DIR", "METADATA_KEY", "atomic_write", "atomic_write_text",
            "instance_arrow_table", "list_shards", "read_instances", "read_shard_identity", "shard_index",
            "shard_name", "shard_path", "stray_temporary_files", "write_shard"]

@@ -159,6 +159,10 @@ def compute_shard(config: StudyConfig, folder: Path, shard: ShardRange, *, engin
                                progress=progress)
     if len(table) != shard.stop - shard.start:
         raise RuntimeError(f"the engine returned {len(table)} rows for {shard.stop - shard.start} instances")
+    if config.classify.refine:
+        from wedgemc.study.refinement import add_refinement_columns
+
+        table = add_refinement_columns(table, config.integrate, config.classify)
     path = shard_path(folder, shard.index)
     write_shard(table, path, shard_identity(sha256, shard))
     return ShardRecord(index=shard.index, start=shard.start, stop=shard.stop, rows=len(table),
