@@ -15,7 +15,7 @@ Without a scheduler address wedgemc starts a local cluster (two worker processes
 thread each, on 127.0.0.1) — useful to check a setup. On a real cluster:
 
 1. Install the same wedgemc (and Taichi) on every machine:
-   ``pip install 'wedgemc' 'dask[distributed]'``.
+   ``pip install /path/to/wedgemc`` (it brings ``dask[distributed]``).
 2. Put the study's output folder on a filesystem that every worker and the client see
    under the *same path* (NFS, Lustre, a shared volume); pass an absolute ``--output``.
    A ``sampler = "table"`` file must be visible to the workers as well.
