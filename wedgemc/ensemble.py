@@ -18,7 +18,7 @@ import pandas as pd
 from wedgemc.errors import ConfigError
 from wedgemc.model.initial import InitialState, contact_tolerance, static_equilibrium
 from wedgemc.model.params import PARAMETER_NAMES, PRESETS, Parameters
-from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.settings import ClassifySettings, IntegrateSettings, coerce_settings
 
 #: Initial-value columns of the input and output tables.
 INITIAL_COLUMNS: tuple[str, ...] = ("t0", "x1_0", "y1_0", "x2_0", "y2_0")
@@ -121,14 +121,6 @@ def iter_parameters(frame: pd.DataFrame):
         yield Parameters(**dict(zip(PARAMETER_NAMES, row)))
 
 
-def _settings(kind: type, value: Any) -> Any:
-    if value is None:
-        return kind()
-    if isinstance(value, kind):
-        return value
-    return kind.from_mapping(value)
-
-
 def integrate_ensemble(
     table: pd.DataFrame,
     integrate: IntegrateSettings | Mapping[str, Any] | None = None,
@@ -163,8 +155,8 @@ def integrate_ensemble(
     pandas.DataFrame
         :data:`INSTANCE_TABLE_COLUMNS`, one row per input row, same order.
     """
-    integrate = _settings(IntegrateSettings, integrate)
-    classify = _settings(ClassifySettings, classify)
+    integrate = coerce_settings(IntegrateSettings, integrate)
+    classify = coerce_settings(ClassifySettings, classify)
     if engine not in ENGINES:
         raise ConfigError("engine", engine, "one of " + ", ".join(map(repr, ENGINES)))
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:

@@ -23,7 +23,7 @@ from wedgemc.model.initial import InitialState, static_equilibrium
 from wedgemc.model.params import Parameters
 from wedgemc.reference.integrator import integrate_reference
 from wedgemc.reference.records import ReferenceRun
-from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.settings import ClassifySettings, IntegrateSettings, coerce_settings
 from wedgemc.status import EventKind, Mode
 
 #: Columns of ``events.parquet`` (INTERFACE.md ``wedgemc orbit``).
@@ -138,8 +138,8 @@ def simulate(
     -------
     OrbitResult
     """
-    integrate = _settings(IntegrateSettings, integrate)
-    classify = _settings(ClassifySettings, classify)
+    integrate = coerce_settings(IntegrateSettings, integrate)
+    classify = coerce_settings(ClassifySettings, classify)
     initial = initial if initial is not None else static_equilibrium(params)
     if engine not in ENGINES:
         from wedgemc.errors import ConfigError
@@ -173,14 +173,6 @@ def resolve_periods(periods: int | str, summary: Mapping[str, Any], integrate: I
 
         raise ConfigError("periods", periods, "an integer >= 1 or 'auto'")
     return min(periods, integrate.record_periods)
-
-
-def _settings(kind: type, value: Any) -> Any:
-    if value is None:
-        return kind()
-    if isinstance(value, kind):
-        return value
-    return kind.from_mapping(value)
 
 
 def classify_run(run: ReferenceRun, classify: ClassifySettings) -> dict[str, Any]:

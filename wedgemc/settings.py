@@ -91,6 +91,15 @@ class ClassifySettings:
         return asdict(self)
 
 
+def coerce_settings(kind: type, value: Any) -> Any:
+    """``kind()`` for ``None``, ``value`` if it is already a ``kind``, else ``kind.from_mapping(value)``."""
+    if value is None:
+        return kind()
+    if isinstance(value, kind):
+        return value
+    return kind.from_mapping(value)
+
+
 def _check_int(obj: object, table: str, name: str, minimum: int) -> None:
     value = getattr(obj, name)
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:

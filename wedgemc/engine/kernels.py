@@ -136,6 +136,19 @@ def stick_label(direction: ti.i32, start_kind: ti.i32, ended_by: ti.i32) -> ti.i
     return label
 
 
+@ti.func
+def label_current_mapping(mappings: ti.types.ndarray(), histogram: ti.types.ndarray(), events: ti.types.ndarray(),
+                          i: ti.i32, n_mappings: ti.i32, cur_period: ti.i32, record_periods: ti.i32,
+                          first_event: ti.i32, n_events: ti.i32, label: ti.i32):
+    """Give the newest mapping (a STICK one, labelled at its end) its label everywhere:
+    the mapping ring, the window histogram and the events that started it."""
+    mappings[i, (n_mappings - 1) % mappings.shape[1]] = (cur_period + 1) * 16 + label
+    if cur_period >= 0 and cur_period < record_periods:
+        histogram[i, label] += 1
+    for e in range(first_event, ti.min(n_events, events.shape[1])):
+        events[i, e, 2] = label
+
+
 @ti.kernel
 def integrate_instances(
     n: ti.i32,
@@ -539,13 +552,10 @@ def integrate_instances(
                         transition == END_ZERO_VELOCITY or transition == END_SEPARATION):
                     label = stick_label(cur_direction, cur_start, transition)
                     cur_label = label
-                    mappings[i, (n_mappings - 1) % mapping_capacity] = (cur_period + 1) * 16 + label
-                    if cur_period >= 0 and cur_period < record_periods:
-                        histogram[i, label] += 1
+                    label_current_mapping(mappings, histogram, events, i, n_mappings, cur_period, record_periods,
+                                          cur_first_event, n_events, label)
                     if n_mappings - 1 == window_mapping:
                         window_label = label
-                    for e in range(cur_first_event, ti.min(n_events, event_capacity)):
-                        events[i, e, 2] = label
                     if closing != 0:
                         running = 0
                 # (b) the new mode, velocity and mapping
@@ -712,13 +722,10 @@ def integrate_instances(
         # Never-ended STICK mapping: name it by its motion, as the reference does.
         if cur_label == PENDING:
             label = stick_label(cur_direction, cur_start, END_ZERO_VELOCITY)
-            mappings[i, (n_mappings - 1) % mapping_capacity] = (cur_period + 1) * 16 + label
-            if cur_period >= 0 and cur_period < record_periods:
-                histogram[i, label] += 1
+            label_current_mapping(mappings, histogram, events, i, n_mappings, cur_period, record_periods,
+                                  cur_first_event, n_events, label)
             if n_mappings - 1 == window_mapping:
                 window_label = label
-            for e in range(cur_first_event, ti.min(n_events, event_capacity)):
-                events[i, e, 2] = label
         flags[i, FLAG_DIVERGED] = diverged
         flags[i, FLAG_OVERFLOW] = overflow
         flags[i, FLAG_WINDOW_LABEL] = window_label
