@@ -113,3 +113,15 @@ def test_random_instances_finish_with_consistent_statistics(theta, mu, e, omega,
     else:
         has_stuck = summary["structure"].startswith("{0:") or summary["status"] == "no_motion"
     assert summary["stuck_prone"] == has_stuck
+
+
+@pytest.mark.parametrize("engine", ["reference", "taichi"])
+def test_zero_rebound_impact_with_tensile_contact_does_not_repeat_forever(engine):
+    """e = 0 leaves z = 0 and z' = 0 at an impact; with a tensile contact force the bodies
+    part briefly and meet again. The anchor slope takes the curvature's sign
+    (roots.anchor_slope), so the re-contact is found instead of the same impact repeating
+    until the event budget runs out (found by hypothesis)."""
+    p = Parameters.from_preset("generic", theta=1.484375, mu=0.25, e=0.0, Omega=0.3)
+    summary = simulate(p, engine=engine, integrate=IntegrateSettings(transient_periods=10, record_periods=4)).summary
+    assert summary["status"] != "unconverged"
+    assert summary["n_impacts"] == 2.0

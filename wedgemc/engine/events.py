@@ -17,66 +17,44 @@ _RELATIVE_XTOL = 4.0 * 2.220446049250313e-16
 
 
 @ti.func
-def _component(kind: ti.i32, order: ti.i32, seg_a: Segment, seg_b: Segment, direction: ti.f64,
-               gx: ti.f64, gy: ti.f64, g0: ti.f64, gq: ti.f64, tau: ti.f64) -> Vec2:
-    """(f, f') with f = F (order 0) or f = F' (order 1)."""
-    value = event_function(kind, seg_a, seg_b, direction, gx, gy, g0, gq, tau)
-    out = Vec2(value[0], value[1])
-    if order == 1:
-        out = Vec2(value[1], value[2])
-    return out
-
-
-@ti.func
 def find_root(kind: ti.i32, order: ti.i32, seg_a: Segment, seg_b: Segment, direction: ti.f64,
-              gx: ti.f64, gy: ti.f64, g0: ti.f64, gq: ti.f64, lo: ti.f64, hi: ti.f64) -> ti.f64:
+              gx: ti.f64, gy: ti.f64, g0: ti.f64, gq: ti.f64, lo: ti.f64, hi: ti.f64,
+              f_lo: ti.f64, f_hi: ti.f64) -> Vec2:
     """Root of F (order 0) or F' (order 1) in ``[lo, hi]`` by safeguarded Newton (rtsafe).
 
-    The end values are re-evaluated with the closed form; if round-off leaves no sign
-    change, the end nearer to zero is returned. Written as one loop with a single
-    evaluation site (iteration 0 evaluates ``lo``, 1 ``hi``, then the iterates): every
-    call site of an inlined Taichi function is compiled again, so this keeps the
-    kernel's compile time short.
+    ``f_lo``, ``f_hi`` are the function's values at the ends (from the grid scan: no
+    closed-form evaluation is spent on them). Newton starts from the regula-falsi point
+    and bisection keeps it inside the bracket; without a sign change (round-off) the end
+    nearer to zero is returned. Returns ``(root, F(root))`` — F itself, whatever the
+    order, so the caller learns F at an extremum without another evaluation. One
+    evaluation site in one loop: every call site of an inlined Taichi function is
+    compiled again, so this keeps the kernel's compile time short.
     """
-    result = lo
-    f_lo = 0.0
-    x_neg = lo  # end of the bracket where f < 0
-    x_pos = hi
-    x = lo
-    step_old = hi - lo
-    step = step_old
-    for iteration in range(_MAX_ITERATIONS + 2):
-        tau = x
-        if iteration == 1:
-            tau = hi
-        value = _component(kind, order, seg_a, seg_b, direction, gx, gy, g0, gq, tau)
-        f = value[0]
-        df = value[1]
-        if iteration == 0:
-            f_lo = f
-            if f == 0.0:
-                result = lo
-                break
-        elif iteration == 1:
-            if f == 0.0:
-                result = hi
-                break
-            if f_lo * f > 0.0:  # no sign change left by round-off: the end nearer zero
-                result = lo
-                if ti.abs(f) < ti.abs(f_lo):
-                    result = hi
-                break
-            if f_lo > 0.0:
-                x_neg = hi
-                x_pos = lo
-            x = 0.5 * (lo + hi)
-        else:
+    result = Vec2(lo, 0.0)
+    if f_lo == 0.0 or f_hi == 0.0 or f_lo * f_hi > 0.0:
+        at = lo
+        if f_lo != 0.0 and (f_hi == 0.0 or ti.abs(f_hi) < ti.abs(f_lo)):
+            at = hi
+        result = Vec2(at, event_function(kind, seg_a, seg_b, direction, gx, gy, g0, gq, at)[0])
+    else:
+        x_neg = lo  # end of the bracket where f < 0
+        x_pos = hi
+        if f_lo > 0.0:
+            x_neg = hi
+            x_pos = lo
+        x = lo + f_lo * (hi - lo) / (f_lo - f_hi)  # regula falsi: close to the root already
+        step_old = hi - lo
+        step = step_old
+        for _ in range(_MAX_ITERATIONS):
+            value = event_function(kind, seg_a, seg_b, direction, gx, gy, g0, gq, x)
+            f = value[order]
+            df = value[order + 1]
+            result = Vec2(x, value[0])
             if f < 0.0:
                 x_neg = x
             elif f > 0.0:
                 x_pos = x
             else:
-                result = x
                 break
             if (((x - x_pos) * df - f) * ((x - x_neg) * df - f) > 0.0) or (
                     ti.abs(2.0 * f) > ti.abs(step_old * df)):
@@ -87,8 +65,8 @@ def find_root(kind: ti.i32, order: ti.i32, seg_a: Segment, seg_b: Segment, direc
                 step_old = step
                 step = f / df
                 x -= step
-            result = x
             if ti.abs(step) <= _RELATIVE_XTOL * ti.abs(x) + 1e-300:
+                result[0] = x
                 break
     return result
 
@@ -116,36 +94,45 @@ def first_downward_crossing(kind: ti.i32, seg_a: Segment, seg_b: Segment, direct
     order = 1
     search_lo = lo
     search_hi = hi
+    value_lo = d_lo
+    value_hi = d_hi
     for stage in range(2):
-        found = lo
+        found = Vec2(lo, f_lo)
         if search != 0:
-            found = find_root(kind, order, seg_a, seg_b, direction, gx, gy, g0, gq, search_lo, search_hi)
+            found = find_root(kind, order, seg_a, seg_b, direction, gx, gy, g0, gq, search_lo, search_hi,
+                              value_lo, value_hi)
         if stage == 0:
             search = 0
             order = 0
             if split:
-                turn = found
-                f_turn = _component(kind, 0, seg_a, seg_b, direction, gx, gy, g0, gq, turn)[0]
+                turn = found[0]
+                f_turn = found[1]
                 if f_turn < first_threshold:
                     result = lo
                     if f_lo > 0.0:
                         search = 1
                         search_lo = lo
                         search_hi = turn
+                        value_lo = f_lo
+                        value_hi = f_turn
                 elif f_hi < 0.0:
                     result = turn
                     if f_turn > 0.0:
                         search = 1
                         search_lo = turn
                         search_hi = hi
+                        value_lo = f_turn
+                        value_hi = f_hi
             elif f_hi < first_threshold:
                 result = lo
                 if f_lo > 0.0:
                     search = 1
                     search_lo = lo
                     search_hi = hi
+                    value_lo = f_lo
+                    value_hi = f_hi
         elif search != 0:
-            result = found
+            result = found[0]
     return result
 
 

@@ -85,6 +85,17 @@ def acceleration(consts: ti.types.ndarray(), i: ti.i32, base: ti.i32, x: ti.f64,
 
 
 @ti.func
+def anchor_slope(slope: ti.f64, curvature: ti.f64, tolerance: ti.f64) -> ti.f64:
+    """Port of ``wedgemc.reference.roots.anchor_slope``: a round-off slope takes the curvature's sign."""
+    result = slope
+    if ti.abs(slope) <= tolerance and curvature != 0.0:
+        result = tolerance
+        if curvature < 0.0:
+            result = -tolerance
+    return result
+
+
+@ti.func
 def zero_velocity_decision(consts: ti.types.ndarray(), i: ti.i32, x: ti.f64, cos_phase: ti.f64) -> ti.i32:
     """+1 up, -1 down, 0 STUCK at a state with y = 0 (MODEL.md §4; self-locking: never down)."""
     f_up = acceleration(consts, i, CB["up"], x, 0.0, cos_phase)
@@ -348,19 +359,66 @@ def integrate_instances(
                 eps_g = consts[i, I["eps_g"]]
                 aa = b_a + q_a * cos_p - c_a * va - k_a * xa
                 ja = -q_a * omega * sin_p - c_a * aa - k_a * va
+                # Curvatures of the event functions at the anchor (see anchor_slope).
+                curvature_1 = fdir * ja
+                if free:
+                    curvature_1 = aa - acceleration(consts, i, CB["wedge"], xb, vb, cos_p)
+                curvature_2 = -(gx * aa + gy * ja - gq * omega * omega * cos_p)
                 f1_prev = xa - xb
-                d1_prev = va - vb
+                d1_prev = anchor_slope(va - vb, curvature_1, eps_v)
                 if not free:
                     f1_prev = fdir * va
-                    d1_prev = fdir * aa
+                    d1_prev = anchor_slope(fdir * aa, curvature_1, eps_g)
                 f2_prev = -(gx * xa + gy * va + g0 + gq * cos_p)
-                d2_prev = -(gx * va + gy * aa - gq * omega * sin_p)
+                d2_prev = anchor_slope(-(gx * va + gy * aa - gq * omega * sin_p), curvature_2, consts[i, I["eps_j"]])
                 k = ti.cast(ti.floor(s / h), ti.i32) + 1
                 event_tau = NO_ROOT
                 event_what = END_NONE
                 tau_end = period - s
                 first_step = 1
                 while True:
+                    if first_step == 0 and not in_window:
+                        # Fast scan: outside the record window there is nothing to gather
+                        # per step, so advance whole steps with the propagators alone while
+                        # no event function can have crossed zero; the general step below
+                        # then redoes the step that holds a candidate (and the last one, T).
+                        while k < n_steps:
+                            pa = propagate(m_a, xa, va, cos_p, sin_p)
+                            cos_f = cos_p * cos_step - sin_p * sin_step
+                            sin_f = sin_p * cos_step + cos_p * sin_step
+                            f1_f = 0.0
+                            d1_f = 0.0
+                            f2_f = 0.0
+                            d2_f = 0.0
+                            candidate = False
+                            if free:
+                                pb = propagate(m_b, xb, vb, cos_p, sin_p)
+                                f1_f = pa[0] - pb[0]
+                                d1_f = pa[1] - pb[1]
+                                candidate = f1_f < 0.0 or (d1_prev < 0.0 and d1_f > 0.0)
+                                if not candidate:
+                                    xb = pb[0]
+                                    vb = pb[1]
+                            else:
+                                aa_f = b_a + q_a * cos_f - c_a * pa[1] - k_a * pa[0]
+                                f1_f = fdir * pa[1]
+                                d1_f = fdir * aa_f
+                                f2_f = -(gx * pa[0] + gy * pa[1] + g0 + gq * cos_f)
+                                d2_f = -(gx * pa[1] + gy * aa_f - gq * omega * sin_f)
+                                candidate = (f1_f < 0.0 or (d1_prev < 0.0 and d1_f > 0.0) or f2_f < 0.0
+                                             or (d2_prev < 0.0 and d2_f > 0.0))
+                            if candidate:
+                                break
+                            xa = pa[0]
+                            va = pa[1]
+                            cos_p = cos_f
+                            sin_p = sin_f
+                            f1_prev = f1_f
+                            d1_prev = d1_f
+                            f2_prev = f2_f
+                            d2_prev = d2_f
+                            tau_prev = k * h - s
+                            k += 1
                     # Next grid point (local time in the period), the last one is T exactly.
                     s_next = period
                     if k < n_steps:
@@ -427,7 +485,9 @@ def integrate_instances(
                             dp = d2_prev
                             dn = d2
                             eps_w = eps_g
-                        if (which == 0 or not free) and (fn < 0.0 or dp * dn < 0.0):
+                        # Only a negative end or an interior minimum (F' from - to +) can hold
+                        # a downward crossing; a maximum with F >= 0 at the end cannot.
+                        if (which == 0 or not free) and (fn < 0.0 or (dp < 0.0 and dn > 0.0)):
                             found = first_downward_crossing(kind_w, seg_a, seg_b, fdir, gx, gy, g0, gq,
                                                             tau_prev, tau_next, fp, fn, dp, dn, -eps_w,
                                                             first_step)
@@ -465,11 +525,16 @@ def integrate_instances(
                         for which in range(2):  # interior extremes of x1 (v = 0) and a1 (jerk = 0)
                             changes = va * v_end < 0.0
                             kind_x = KIND_VELOCITY
+                            left = va
+                            right = v_end
                             if which == 1:
                                 changes = ja * j_end < 0.0
                                 kind_x = KIND_JERK
+                                left = ja
+                                right = j_end
                             if changes:
-                                tx = find_root(kind_x, 0, seg_a, seg_b, fdir, gx, gy, g0, gq, tau_prev, step_end)
+                                tx = find_root(kind_x, 0, seg_a, seg_b, fdir, gx, gy, g0, gq, tau_prev, step_end,
+                                               left, right)[0]
                                 sx = segment_state(seg_a, tx)
                                 extremes[i, 0] = ti.min(extremes[i, 0], sx[0])
                                 extremes[i, 1] = ti.max(extremes[i, 1], sx[0])

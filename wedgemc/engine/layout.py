@@ -30,7 +30,7 @@ PROPAGATOR_BLOCK = ("Pxx", "Pxv", "Pvx", "Pvv", "Gxc", "Gxs", "Gvc", "Gvs", "Kx"
 
 SCALARS = (
     "I11", "I12", "I21", "I22", "sep_x", "sep_y", "sep_0", "sep_q", "normal_up", "normal_down",
-    "self_locking", "eps_z", "eps_v", "eps_g", "bound", "Omega", "T", "h", "n_steps", "base_phase",
+    "self_locking", "eps_z", "eps_v", "eps_g", "eps_j", "bound", "Omega", "T", "h", "n_steps", "base_phase",
     "tol_v", "friction_factor", "m1", "m2", "sin_theta", "t0", "x1_0", "y1_0", "x2_0", "y2_0",
     "initial_mode", "cos_step", "sin_step", "contact_tol",
 )
@@ -83,6 +83,7 @@ def pack_instances(prepared: pd.DataFrame, settings: IntegrateSettings,
     put("eps_z", EVENT_EPS * table["length_scale"])
     put("eps_v", EVENT_EPS * table["velocity_scale"])
     put("eps_g", EVENT_EPS * table["acceleration_scale"])
+    put("eps_j", EVENT_EPS * table["acceleration_scale"] * table["fastest_rate"])
     put("bound", DIVERGENCE_BOUND * table["length_scale"])
     put("contact_tol", CONTACT_TOL * table["length_scale"])
     omega = params["Omega"]

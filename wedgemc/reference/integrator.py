@@ -28,7 +28,9 @@ from wedgemc.model.initial import InitialState, contact_tolerance
 from wedgemc.model.params import Parameters
 from wedgemc.model.segments import Segment
 from wedgemc.reference.records import LABEL_PENDING, EventRecord, MappingRecord, Piece, ReferenceRun
-from wedgemc.reference.roots import ROOT_RTOL, ROOT_XTOL, first_downward_crossing, next_cosine_crossing
+from wedgemc.reference.roots import (
+    ROOT_RTOL, ROOT_XTOL, anchor_slope, first_downward_crossing, next_cosine_crossing,
+)
 from wedgemc.settings import IntegrateSettings
 from wedgemc.status import EventKind, Mode
 
@@ -57,8 +59,12 @@ def detection_step(params: Parameters, coefficients: Coefficients, steps_per_per
 
 
 def candidate_steps(values: np.ndarray, slopes: np.ndarray) -> np.ndarray:
-    """Steps that may hold a downward crossing: the end value is negative or F turns."""
-    return np.nonzero((values[1:] < 0.0) | (slopes[:-1] * slopes[1:] < 0.0))[0]
+    """Steps that may hold a downward crossing: F is negative at the end or has a minimum.
+
+    A step whose F turns at a maximum and ends >= 0 cannot (F rises, then falls to a
+    non-negative value), whatever the anchor threshold.
+    """
+    return np.nonzero((values[1:] < 0.0) | ((slopes[:-1] < 0.0) & (slopes[1:] > 0.0)))[0]
 
 
 class ReferenceIntegrator:
@@ -78,6 +84,7 @@ class ReferenceIntegrator:
         self.eps_z = EVENT_EPS * self.co.length_scale
         self.eps_v = EVENT_EPS * self.co.velocity_scale
         self.eps_g = EVENT_EPS * self.co.acceleration_scale
+        self.eps_j = EVENT_EPS * self.co.acceleration_scale * self.co.fastest_rate
         self.bound = DIVERGENCE_BOUND * self.co.length_scale
         self.keep_pieces_from = keep_pieces_from
         self.friction_factor = params.mu * math.cos(params.theta)
@@ -339,6 +346,7 @@ class ReferenceIntegrator:
         x1s, v1s, a1s = bolster.states(taus)
         x2s, v2s, a2s = wedge.states(taus)
         gaps, gap_rates = x1s - x2s, v1s - v2s
+        gap_rates[0] = anchor_slope(gap_rates[0], a1s[0] - a2s[0], self.eps_v)
 
         def gap(tau: float) -> float:
             return bolster.state(tau)[0] - wedge.state(tau)[0]
@@ -411,6 +419,10 @@ class ReferenceIntegrator:
         speed, speed_rate = direction * vs, direction * accs
         hold = -(gx * xs + gy * vs + g0 + gq * cos_phases)
         hold_rate = -(gx * vs + gy * accs - gq * omega * sin_phases)
+        jerk0 = -dynamics.Q * omega * sin_phases[0] - dynamics.c * accs[0] - dynamics.k * vs[0]
+        speed_rate[0] = anchor_slope(speed_rate[0], direction * jerk0, self.eps_g)
+        hold_rate[0] = anchor_slope(hold_rate[0], -(gx * accs[0] + gy * jerk0 - gq * omega ** 2 * cos_phases[0]),
+                                    self.eps_j)
 
         def speed_fn(tau: float) -> float:
             return direction * joined.state(tau)[1]

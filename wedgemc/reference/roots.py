@@ -60,7 +60,11 @@ def first_downward_crossing(
     if slope_start * slope_end < 0.0:
         # F has an extremum inside the step: split there so that each piece is monotone
         # and a dip below zero between two positive grid values is not missed (grazing).
-        turn = brentq(slope, start, end, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
+        # The slope at the start is the one given (see anchor_slope), not re-evaluated.
+        def slope_given_at_start(tau: float) -> float:
+            return slope_start if tau == start else slope(tau)
+
+        turn = brentq(slope_given_at_start, start, end, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
         value_turn = value(turn)
         pieces = [(start, value_start, turn, value_turn), (turn, value_turn, end, value_end)]
     for index, (left, value_left, right, value_right) in enumerate(pieces):
@@ -70,6 +74,20 @@ def first_downward_crossing(
                 return left
             return brentq(value, left, right, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
     return None
+
+
+def anchor_slope(slope: float, curvature: float, tolerance: float) -> float:
+    """The slope of an event function just after the event that anchored its segment.
+
+    An event can leave F = 0 and F' = 0 at once (an impact with zero rebound, e = 0):
+    then F' is round-off and its sign says nothing, while F'' says which way F goes. A
+    slope within ``tolerance`` of zero takes the sign of the curvature, so that a brief
+    rise before a re-contact is split off as an extremum and not mistaken for an
+    immediate crossing (which would repeat the same event forever).
+    """
+    if abs(slope) <= tolerance and curvature != 0.0:
+        return math.copysign(tolerance, curvature)
+    return slope
 
 
 def next_cosine_crossing(constant: float, amplitude: float, phase_now: float, omega: float,
