@@ -14,6 +14,9 @@ from wedgemc.engine.closed_form import Segment, Vec2, event_function
 NO_ROOT = -1.0
 _MAX_ITERATIONS = 100
 _RELATIVE_XTOL = 4.0 * 2.220446049250313e-16
+#: A Newton step this small (relative) leaves an error of order its square: accept the
+#: new iterate without spending one more closed-form evaluation to confirm it.
+_NEWTON_DONE = 1e-9
 
 
 @ti.func
@@ -65,6 +68,9 @@ def find_root(kind: ti.i32, order: ti.i32, seg_a: Segment, seg_b: Segment, direc
                 step_old = step
                 step = f / df
                 x -= step
+                if ti.abs(step) <= _NEWTON_DONE * ti.abs(x) + 1e-300:
+                    result[0] = x
+                    break
             if ti.abs(step) <= _RELATIVE_XTOL * ti.abs(x) + 1e-300:
                 result[0] = x
                 break

@@ -380,45 +380,52 @@ def integrate_instances(
                     if first_step == 0 and not in_window:
                         # Fast scan: outside the record window there is nothing to gather
                         # per step, so advance whole steps with the propagators alone while
-                        # no event function can have crossed zero; the general step below
-                        # then redoes the step that holds a candidate (and the last one, T).
-                        while k < n_steps:
-                            pa = propagate(m_a, xa, va, cos_p, sin_p)
-                            cos_f = cos_p * cos_step - sin_p * sin_step
-                            sin_f = sin_p * cos_step + cos_p * sin_step
-                            f1_f = 0.0
-                            d1_f = 0.0
-                            f2_f = 0.0
-                            d2_f = 0.0
-                            candidate = False
-                            if free:
+                        # no event function can have crossed zero (a negative value or an
+                        # interior minimum); the general step below then redoes the step
+                        # that holds a candidate, and the last one (to T exactly).
+                        k_start = k
+                        if free:
+                            while k < n_steps:
+                                pa = propagate(m_a, xa, va, cos_p, sin_p)
                                 pb = propagate(m_b, xb, vb, cos_p, sin_p)
                                 f1_f = pa[0] - pb[0]
                                 d1_f = pa[1] - pb[1]
-                                candidate = f1_f < 0.0 or (d1_prev < 0.0 and d1_f > 0.0)
-                                if not candidate:
-                                    xb = pb[0]
-                                    vb = pb[1]
-                            else:
+                                if f1_f < 0.0 or (d1_prev < 0.0 and d1_f > 0.0):
+                                    break
+                                cos_f = cos_p * cos_step - sin_p * sin_step
+                                sin_p = sin_p * cos_step + cos_p * sin_step
+                                cos_p = cos_f
+                                xa = pa[0]
+                                va = pa[1]
+                                xb = pb[0]
+                                vb = pb[1]
+                                f1_prev = f1_f
+                                d1_prev = d1_f
+                                k += 1
+                        else:
+                            while k < n_steps:
+                                pa = propagate(m_a, xa, va, cos_p, sin_p)
+                                cos_f = cos_p * cos_step - sin_p * sin_step
+                                sin_f = sin_p * cos_step + cos_p * sin_step
                                 aa_f = b_a + q_a * cos_f - c_a * pa[1] - k_a * pa[0]
                                 f1_f = fdir * pa[1]
                                 d1_f = fdir * aa_f
                                 f2_f = -(gx * pa[0] + gy * pa[1] + g0 + gq * cos_f)
                                 d2_f = -(gx * pa[1] + gy * aa_f - gq * omega * sin_f)
-                                candidate = (f1_f < 0.0 or (d1_prev < 0.0 and d1_f > 0.0) or f2_f < 0.0
-                                             or (d2_prev < 0.0 and d2_f > 0.0))
-                            if candidate:
-                                break
-                            xa = pa[0]
-                            va = pa[1]
-                            cos_p = cos_f
-                            sin_p = sin_f
-                            f1_prev = f1_f
-                            d1_prev = d1_f
-                            f2_prev = f2_f
-                            d2_prev = d2_f
-                            tau_prev = k * h - s
-                            k += 1
+                                if (f1_f < 0.0 or (d1_prev < 0.0 and d1_f > 0.0) or f2_f < 0.0
+                                        or (d2_prev < 0.0 and d2_f > 0.0)):
+                                    break
+                                xa = pa[0]
+                                va = pa[1]
+                                cos_p = cos_f
+                                sin_p = sin_f
+                                f1_prev = f1_f
+                                d1_prev = d1_f
+                                f2_prev = f2_f
+                                d2_prev = d2_f
+                                k += 1
+                        if k > k_start:
+                            tau_prev = (k - 1) * h - s
                     # Next grid point (local time in the period), the last one is T exactly.
                     s_next = period
                     if k < n_steps:
