@@ -230,8 +230,8 @@ def integrate_instances(
         extremes[i, 3] = -1e300
 
         # ------------------------------------------------------- initial state (§9)
-        # `pending_*` describe a transition to apply; the shared block below applies it.
-        ended_by = END_NONE
+        # Read here, applied by the main loop's first iterations (setup = 1, then 2 for an
+        # impact at t0), through the same transition block as every later event.
         initial_mode = ti.cast(consts[i, I["initial_mode"]], ti.i32)
         in_contact = ti.abs(x1 - x2) <= consts[i, I["contact_tol"]]
         if initial_mode == 2 or (initial_mode == 0 and in_contact):
@@ -244,8 +244,8 @@ def integrate_instances(
             initial_mode == 0 and in_contact and ti.abs(y1 - y2) < tol_v and sticks)
         start_impact = (not start_in_contact) and initial_mode == 0 and in_contact and (y1 - y2) <= -tol_v
 
-        # The main loop handles one "step" per iteration: initial set-up, a segment
-        # advance, or a period end. `phase_of_s` is the forcing phase at local time s.
+        # The main loop handles one thing per iteration: the initial set-up, or advancing
+        # the current mode to its next event or to the period end, then that transition.
         setup = 1
         started = 0
         running = 1
