@@ -80,6 +80,21 @@ def build_parser() -> argparse.ArgumentParser:
     follow.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     follow.add_argument("--quiet", action="store_true", help="no progress output")
 
+    bench = commands.add_parser("bench", help="measure the engine: instance-periods per second, ratios, memory")
+    bench.add_argument("--arch", choices=("cpu", "cuda"), default="cpu", help="Taichi architecture (default cpu)")
+    bench.add_argument("--json", action="store_true", help="print only the JSON line of all figures")
+    bench.add_argument("--quick", action="store_true", help="small sizes and subsets, no 1e6 run (a smoke test)")
+    bench.add_argument("--sizes", default=None, metavar="N,N,...", help="engine sizes (default 1000,10000,100000)")
+    bench.add_argument("--periods", default=None, metavar="T,R",
+                       help="transient and record periods per instance (default 50,16)")
+    bench.add_argument("--million", type=int, default=None, metavar="N",
+                       help="instances of the batched workload-(a) run (default 1000000; 0 skips it)")
+
+    report = commands.add_parser("report", help="(re)build the figures and report/index.html of a study folder")
+    report.add_argument("output_dir", type=Path, metavar="OUTPUT_DIR", help="a study folder (with manifest.json)")
+    report.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    report.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+
     validate = commands.add_parser("validate", help="check a config and print the resolved study")
     validate.add_argument("config", type=Path)
     validate.add_argument("--json", action="store_true", help="print the resolved config as JSON")
@@ -93,7 +108,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_BAD_INPUT
-    handlers = {"orbit": _orbit, "study": _study, "continue": _continue, "validate": _validate}
+    handlers = {"bench": _bench, "orbit": _orbit, "study": _study, "continue": _continue, "report": _report,
+                "validate": _validate}
     try:
         return handlers[args.command](args)
     except ConfigError as error:
@@ -232,6 +248,21 @@ def _continue(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# ------------------------------------------------------------------ report
+def _report(args: argparse.Namespace) -> int:
+    from wedgemc.report.build import build_report
+
+    result = build_report(args.output_dir)
+    if args.json:
+        print(json.dumps(result.to_dict()))
+    elif not args.quiet:
+        print(f"report      {result.index}")
+        print(f"figures     {len(result.figures)}: " + ", ".join(p.name for p in result.figures))
+        for note in result.notes:
+            print(f"note        {note}")
+    return EXIT_OK
+
+
 # ------------------------------------------------------------------ validate
 def _validate(args: argparse.Namespace) -> int:
     from wedgemc.study.config import load_config
@@ -249,6 +280,23 @@ def _validate(args: argparse.Namespace) -> int:
                 print(f"  {key} = {value!r}")
         else:
             print(f"  {values!r}")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------- bench
+def _bench(args: argparse.Namespace) -> int:
+    from wedgemc.bench import DEFAULT_PERIODS, DEFAULT_SIZES, parse_periods, parse_sizes, run_benchmark
+    from wedgemc.bench_report import format_report, json_line
+
+    sizes = parse_sizes(args.sizes) if args.sizes else DEFAULT_SIZES
+    periods = parse_periods(args.periods) if args.periods else DEFAULT_PERIODS
+    if args.million is not None and args.million < 0:
+        raise ConfigError("--million", args.million, "an integer >= 0")
+    result = run_benchmark(arch=args.arch, sizes=sizes, periods=periods, quick=args.quick, million=args.million,
+                           progress=lambda line: print(line, file=sys.stderr, flush=True))
+    if not args.json:
+        print(format_report(result))
+    print(json_line(result), flush=True)
     return EXIT_OK
 
 

@@ -263,3 +263,137 @@ def title_mathtext(title: str) -> str:
         pos = match.end()
     out.append(_escape_plain(title[pos:]))
     return "".join(out)
+
+
+# --- study figures: structure-family colours, parameter labels -----------------------
+
+#: Qualitative palette of mapping-structure families, most frequent family first (from
+#: Tol's schemes, colour-blind safe). It avoids the :data:`EVENT_STYLES` colours, because
+#: families and event kinds share the legend of the bifurcation diagram.
+FAMILY_PALETTE: tuple[str, ...] = (
+    "#4477AA", "#EE7733", "#44BB99", "#EE3377", "#CCBB44", "#66CCEE",
+    "#994F00", "#BBCC33", "#77AADD", "#FFAABB", "#999933", "#B2DF8A",
+)
+#: Fixed colours of the rows that are not periodic words (the same in every study).
+SPECIAL_FAMILY_COLORS: dict[str, str] = {
+    "NM": "#5C1A1A",           # stuck for the whole window: the worst case, darkest
+    "aperiodic": "#B8B8B8",
+    "unconverged": "#DADADA",
+    "diverged": "#000000",
+}
+#: Colour of the families beyond the palette, grouped as "other".
+OTHER_FAMILY_COLOR = "#8C8C8C"
+OTHER_FAMILY = "other"
+#: Background of atlas cells without instances.
+EMPTY_CELL_COLOR = "#F4F4F4"
+
+_EXPONENT = re.compile(r"\^\{?[0-9n]+\}?")
+
+
+def text_color_on(color: str) -> str:
+    """Black or white, whichever reads better on ``color`` (relative luminance)."""
+    from matplotlib.colors import to_rgb
+
+    r, g, b = to_rgb(color)
+    return "#111111" if 0.2126 * r + 0.7152 * g + 0.0722 * b > 0.55 else "white"
+
+
+def family_is_stuck_prone(family: str) -> bool:
+    """Whether a structure family has a STUCK mapping (label 0) or is ``NM`` (spec §7)."""
+    family = str(family)
+    if family == "NM":
+        return True
+    match = _WORD.fullmatch(family.strip())
+    return match is not None and "0" in _EXPONENT.sub("", match.group(1))
+
+
+class FamilyColors:
+    """A stable colour per structure family within one study (consistent across figures).
+
+    Families get the palette in the order of their instance counts (ties by name), so
+    the commonest structures get the most distinct colours and the same study always
+    gets the same colours; non-word rows (``NM``, ``aperiodic``, ...) have fixed colours;
+    families beyond the palette share :data:`OTHER_FAMILY_COLOR`.
+
+    Parameters
+    ----------
+    counts
+        Instances per family over the whole study (a mapping or a pandas Series).
+    """
+
+    def __init__(self, counts) -> None:
+        items = sorted(((str(k), int(v)) for k, v in dict(counts).items()), key=lambda kv: (-kv[1], kv[0]))
+        self.order: list[str] = [k for k, _ in items]
+        words = [k for k in self.order if k not in SPECIAL_FAMILY_COLORS]
+        self.colors: dict[str, str] = dict(zip(words, FAMILY_PALETTE))
+        for name, color in SPECIAL_FAMILY_COLORS.items():
+            self.colors[name] = color
+
+    def color(self, family: str) -> str:
+        """Colour of ``family`` (:data:`OTHER_FAMILY_COLOR` beyond the palette)."""
+        return self.colors.get(str(family), OTHER_FAMILY_COLOR)
+
+    def key(self, family: str) -> str:
+        """``family`` itself when it has its own colour, else :data:`OTHER_FAMILY`."""
+        family = str(family)
+        return family if family in self.colors else OTHER_FAMILY
+
+    def label(self, family: str) -> str:
+        """Legend text: the family typeset (:func:`structure_mathtext`), STUCK ones marked."""
+        if family == OTHER_FAMILY:
+            return "other families"
+        text = structure_mathtext(family)
+        if family == "NM":
+            return "NM (stuck, no motion)"
+        return f"{text}  (stuck)" if family_is_stuck_prone(family) else text
+
+
+#: Display name (mathtext) and unit kind of every parameter and initial value.
+PARAMETER_LABELS: dict[str, tuple[str, str]] = {
+    "m1": (r"bolster mass $m_1$", "mass"), "m2": (r"wedge mass $m_2$", "mass"),
+    "r1": (r"bolster damping $r_1$", "damping"), "r2": (r"wedge damping $r_2$", "damping"),
+    "k1": (r"bolster spring stiffness $k_1$", "stiffness"), "k2": (r"wedge spring stiffness $k_2$", "stiffness"),
+    "A0": (r"excitation amplitude $A_0$", "force"), "B0": (r"constant load $B_0$", "force"),
+    "mu": (r"wall friction coefficient $\mu$", "none"), "theta": (r"wedge angle $\theta$", "angle"),
+    "e": (r"restitution coefficient $e$", "none"), "Omega": (r"excitation frequency $\Omega$", "frequency"),
+    "g": (r"gravity $g$", "acceleration"), "t0": (r"start time $t_0$", "time"),
+    "x1_0": (r"initial bolster displacement $x_1(t_0)$", "displacement"),
+    "y1_0": (r"initial bolster velocity $y_1(t_0)$", "velocity"),
+    "x2_0": (r"initial wedge displacement $x_2(t_0)$", "displacement"),
+    "y2_0": (r"initial wedge velocity $y_2(t_0)$", "velocity"),
+}
+_SI_UNITS = {"mass": "kg", "damping": "N s/m", "stiffness": "N/m", "force": "N", "frequency": "rad/s",
+             "acceleration": "m/s²", "time": "s", "displacement": "m", "velocity": "m/s", "none": "–",
+             "angle": "deg"}
+
+
+def parameter_scale(name: str) -> float:
+    """Factor from the instance column to the displayed value (theta: radians -> degrees)."""
+    return 180.0 / 3.141592653589793 if name == "theta" else 1.0
+
+
+def parameter_label(name: str, units: str = "SI", with_unit: bool = True) -> str:
+    """Axis label of a parameter with its unit, e.g. ``"wedge angle $\\theta$ (deg)"``.
+
+    Angles are shown in degrees in every unit system (engineers specify wedge angles
+    in degrees); other quantities are ``–`` in the dimensionless (generic) system.
+    """
+    text, kind = PARAMETER_LABELS.get(name, (name, "none"))
+    if not with_unit:
+        return text
+    unit = _SI_UNITS[kind] if (check_units(units) == "SI" or kind == "angle") else "–"
+    return f"{text} ({unit})"
+
+
+def parameter_plain(name: str) -> str:
+    """A parameter's name without mathtext, for HTML (``"wedge angle θ"``)."""
+    text = PARAMETER_LABELS.get(name, (name, "none"))[0]
+    for tex, plain in ((r"$\theta$", "θ"), (r"$\mu$", "μ"), (r"$\Omega$", "Ω"), ("$", "")):
+        text = text.replace(tex, plain)
+    return text.replace("_", "")
+
+
+def parameter_unit(name: str, units: str = "SI") -> str:
+    """The unit string shown for a parameter (``deg``, ``rad/s``, ``–`` ...)."""
+    label = parameter_label(name, units)
+    return label[label.rfind("(") + 1:-1]

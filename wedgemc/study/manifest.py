@@ -90,6 +90,9 @@ class ShardRecord:
     stuck_prone: int
     seconds: float = 0.0
     path: str = ""
+    #: ``switching/part-NNNNN.parquet`` and its row count, when the study writes switching points.
+    switching: str | None = None
+    switching_events: int | None = None
 
     def __post_init__(self) -> None:
         if not self.path:

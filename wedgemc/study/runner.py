@@ -14,7 +14,11 @@ The pipeline of ARCHITECTURE.md, made safe to run for hours:
 4. A shard that raises is reported with its instance range; ``execution.on_shard_error``
    decides: ``"stop"`` ends the study (:class:`StudyError`, exit 1, finished shards
    kept), ``"continue"`` records the failure and goes on (``--resume`` retries it).
-5. With ``[atlas]``, the shards are aggregated out of core into ``atlas/atlas.parquet``.
+5. With ``[atlas]``, the shards are aggregated out of core into ``atlas/atlas.parquet``;
+   with ``[sensitivity]`` the indices go to ``sensitivity/`` (:mod:`wedgemc.sensitivity`),
+   with ``[report]`` the report to ``report/index.html`` (:mod:`wedgemc.report.build`).
+   With ``[report]`` or ``[output] switching``, every shard also writes its switching
+   points (:mod:`wedgemc.study.switching`).
 
 Because an instance depends only on the seed and its index, the instance table is the
 same for any batch size, backend, worker count or number of interruptions.
@@ -25,9 +29,8 @@ from __future__ import annotations
 import sys
 import time
 import traceback
-import warnings
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +43,7 @@ from wedgemc.study.manifest import (
 )
 from wedgemc.study.progress import ProgressArgument, make_progress
 from wedgemc.study.sampling import sample_instances, validate_samples
+from wedgemc.study.switching import reconcile_switching, switching_enabled
 
 ENGINES = ("taichi", "reference")
 
@@ -76,6 +80,11 @@ class StudySummary:
         What computed them.
     atlas
         ``atlas/atlas.parquet``, or ``None`` without ``[atlas]``.
+    sensitivity
+        ``sensitivity/indices.parquet``, or ``None`` without ``[sensitivity]`` (or when
+        the study is incomplete: the estimators need the whole design).
+    report
+        ``report/index.html``, or ``None`` without ``[report]``.
     """
 
     name: str
@@ -94,6 +103,8 @@ class StudySummary:
     backend: str
     atlas: Path | None = None
     failed_shards: tuple[dict[str, Any], ...] = field(default=())
+    sensitivity: Path | None = None
+    report: Path | None = None
 
     @property
     def complete(self) -> bool:
@@ -113,6 +124,8 @@ class StudySummary:
         out = asdict(self)
         out.update(output=str(self.output), manifest=str(self.manifest),
                    atlas=None if self.atlas is None else str(self.atlas), failed_shards=list(self.failed_shards),
+                   sensitivity=None if self.sensitivity is None else str(self.sensitivity),
+                   report=None if self.report is None else str(self.report),
                    complete=self.complete, stuck_prone_share=None if not self.instances_done
                    else self.stuck_prone_share, instances_per_second=self.instances_per_second)
         return out
@@ -151,23 +164,36 @@ def compute_shard(config: StudyConfig, folder: Path, shard: ShardRange, *, engin
     Returns the manifest record of the shard; the file is on disk (atomically) when it returns.
     """
     from wedgemc.ensemble import integrate_ensemble
+    from wedgemc.study import switching
 
     started = time.perf_counter()
     samples = sample_instances(config, shard.start, shard.stop)
-    table = integrate_ensemble(samples, config.integrate, config.classify, engine=engine,
-                               arch=config.execution.arch, batch_size=config.execution.batch_size,
-                               progress=progress)
+    events = None
+    if switching.switching_enabled(config):
+        table, events, truncated = switching.integrate_with_switching(samples, config, engine, progress)
+    else:
+        table = integrate_ensemble(samples, config.integrate, config.classify, engine=engine,
+                                   arch=config.execution.arch, batch_size=config.execution.batch_size,
+                                   progress=progress)
     if len(table) != shard.stop - shard.start:
         raise RuntimeError(f"the engine returned {len(table)} rows for {shard.stop - shard.start} instances")
     if config.classify.refine:
         from wedgemc.study.refinement import add_refinement_columns
 
         table = add_refinement_columns(table, config.integrate, config.classify)
+    identity = shard_identity(sha256, shard)
+    extra: dict[str, Any] = {}
+    if events is not None:
+        # Before the instance shard: a finished instance shard implies its switching file.
+        switching.write_switching_shard(events, switching.switching_path(folder, shard.index),
+                                        {**identity, "truncated_instances": truncated})
+        extra = {"switching": f"{switching.SWITCHING_DIR}/{shard_path('.', shard.index).name}",
+                 "switching_events": len(events)}
     path = shard_path(folder, shard.index)
-    write_shard(table, path, shard_identity(sha256, shard))
+    write_shard(table, path, identity)
     return ShardRecord(index=shard.index, start=shard.start, stop=shard.stop, rows=len(table),
                        counts=status_counts(table["status"]), stuck_prone=int(table["stuck_prone"].sum()),
-                       seconds=round(time.perf_counter() - started, 6))
+                       seconds=round(time.perf_counter() - started, 6), **extra)
 
 
 # --------------------------------------------------------------------------- the study
@@ -214,11 +240,10 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
     if engine not in ENGINES:
         raise ConfigError("engine", engine, "one of " + ", ".join(map(repr, ENGINES)))
     folder = Path(output if output is not None else config.study.output).expanduser().resolve()
-    if config.output.switching and not quiet:
-        warnings.warn("[output] switching = true: switching-point shards are not written yet "
-                      "(they need the engine's switching output)", stacklevel=2)
     total = validate_samples(config)
     manifest = open_study_folder(folder, config, engine=engine, total=total, resume=resume, force=force)
+    if switching_enabled(config):
+        reconcile_switching(manifest)
     kept = len(manifest.shards)
     pending = [s for s in shard_ranges(total, config.execution.batch_size) if s.index not in manifest.shards]
     run = {"started": utc_now(), "finished": None, "backend": config.execution.backend,
@@ -273,16 +298,33 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
         paths = [folder / manifest.shards[i].path for i in sorted(manifest.shards)]
         atlas = build_atlas(config, folder, paths)
         manifest.atlas = str(atlas.relative_to(folder))
+    sensitivity = _write_sensitivity(config, folder, manifest, complete)
     manifest.state = "complete" if complete else ("failed" if failures else "incomplete")
     run["finished"] = manifest.finished = utc_now()
     if not complete:
         manifest.finished = None
     manifest.write()
     summary = _summary(manifest, config, kept, run, time.perf_counter() - started, atlas, failures)
+    summary = replace(summary, sensitivity=sensitivity)
+    if config.report is not None and manifest.shards:
+        from wedgemc.report.build import build_report
+
+        # ``seconds`` stays the study's own time: the throughput is the engine's, not the plotting's.
+        summary = replace(summary, report=build_report(folder, config=config).index)
     if failures and stop_on_error:
         raise StudyError(failures[0].describe() + f"; {len(manifest.shards)} of {manifest.n_shards} shards are "
                          f"on disk in {folder} (fix the cause, then run again with --resume)", summary)
     return summary
+
+
+def _write_sensitivity(config: StudyConfig, folder: Path, manifest: Manifest, complete: bool) -> Path | None:
+    """Sensitivity files when asked for (``[sensitivity]``, or ``[report]``: its regional part)."""
+    if not manifest.shards or (config.sensitivity is None and config.report is None):
+        return None
+    from wedgemc.sensitivity import write_sensitivity
+
+    paths = [folder / manifest.shards[i].path for i in sorted(manifest.shards)]
+    return write_sensitivity(config, folder, paths, complete=complete).get("indices")
 
 
 def _run_local(config: StudyConfig, folder: Path, pending: list[ShardRange], engine: str, sha256: str,
@@ -328,6 +370,10 @@ def format_summary(summary: StudySummary) -> str:
     lines.append(f"output         {summary.output}")
     if summary.atlas is not None:
         lines.append(f"atlas          {summary.atlas}")
+    if summary.sensitivity is not None:
+        lines.append(f"sensitivity    {summary.sensitivity}")
+    if summary.report is not None:
+        lines.append(f"report         {summary.report}")
     for failure in summary.failed_shards:
         lines.append(f"FAILED         shard {failure['index']} (instances {failure['start']}..{failure['stop'] - 1}):"
                      f" {failure['error']}")

@@ -11,7 +11,13 @@ backend or worker count gives the same rows. Each sampler honours it differently
     counter to its first instance and draws only its own rows.
 ``sobol``
     Scrambled Sobol' points (:class:`scipy.stats.qmc.Sobol`, scrambling seeded by the
-    seed); a shard ``fast_forward``-s to its first point.
+    seed); a shard ``fast_forward``-s to its first point. With ``[sensitivity] method =
+    "sobol"`` the study is Saltelli's cross-sampled design instead
+    (:func:`SALib.sample.sobol.sample`, scrambled and seeded; rows in SALib's order, which
+    :func:`SALib.analyze.sobol.analyze` expects), drawn whole once per process and sliced.
+``random`` with ``[sensitivity] method = "morris"``
+    Morris' one-at-a-time trajectories (:func:`SALib.sample.morris.sample`, seeded),
+    drawn whole once per process and sliced, like LHS.
 ``lhs``
     A Latin hypercube depends on the number of points, so the whole design is drawn once
     per process from the seed (deterministic) and sliced.
@@ -153,6 +159,14 @@ def unit_samples(config: StudyConfig, start: int, stop: int) -> np.ndarray:
     sampler = config.study.sampler
     if d == 0 or n == 0:
         return np.empty((n, d))
+    sensitivity = config.sensitivity
+    if sensitivity is not None:
+        # The method's design *is* the study (config rules pair method and sampler).
+        if sensitivity.method == "sobol":
+            design = saltelli_design(seed, d, sensitivity.base_samples, sensitivity.second_order)
+        else:
+            design = morris_design(seed, d, sensitivity.base_samples, sensitivity.num_levels)
+        return design[start:stop]
     if sampler == "random":
         return philox_uniform(seed, start, n, d)
     if sampler == "sobol":
@@ -205,9 +219,50 @@ def _lhs_design(seed: int, d: int, n: int) -> np.ndarray:
     return design
 
 
+def _unit_problem(d: int) -> dict:
+    # The designs live in the unit cube: the study maps them through the inverse CDFs, as
+    # every other sampler, so loguniform parameters are sampled evenly in log space.
+    return {"num_vars": d, "names": [f"u{j}" for j in range(d)], "bounds": [[0.0, 1.0]] * d}
+
+
+@functools.lru_cache(maxsize=2)
+def saltelli_design(seed: int, d: int, base_samples: int, second_order: bool) -> np.ndarray:
+    """Saltelli's design for Sobol' indices in the unit cube, ``N (D + 2)`` (or ``N (2D + 2)``) rows.
+
+    :func:`SALib.sample.sobol.sample` with scrambling seeded by ``seed``: a pure function
+    of its arguments, so every shard of every process slices the same design. Read-only.
+    """
+    from SALib.sample import sobol as sobol_sample
+
+    with warnings.catch_warnings():
+        # SALib warns when N is not a power of two; the config documents that choice.
+        warnings.filterwarnings("ignore", message=".*balance properties.*")
+        warnings.filterwarnings("ignore", message=".*power of 2.*")
+        design = sobol_sample.sample(_unit_problem(d), base_samples, calc_second_order=second_order,
+                                     scramble=True, seed=seed)
+    design = np.ascontiguousarray(design, dtype=float)
+    design.setflags(write=False)
+    return design
+
+
+@functools.lru_cache(maxsize=2)
+def morris_design(seed: int, d: int, trajectories: int, num_levels: int) -> np.ndarray:
+    """Morris trajectories in the unit cube, ``trajectories * (D + 1)`` rows (levels ``k / (p - 1)``).
+
+    :func:`SALib.sample.morris.sample` seeded by ``seed`` (a NumPy ``Generator``, no
+    global state): deterministic, so shards slice the same design. Read-only.
+    """
+    from SALib.sample import morris as morris_sample
+
+    design = morris_sample.sample(_unit_problem(d), trajectories, num_levels=num_levels, seed=seed)
+    design = np.ascontiguousarray(design, dtype=float)
+    design.setflags(write=False)
+    return design
+
+
 # --------------------------------------------------------------------------- distributions
 def transform(spec: VarySpec, u: np.ndarray) -> np.ndarray:
-    """Map uniform numbers ``u`` in [0, 1) to draws of ``spec`` (inverse CDF)."""
+    """Map uniform numbers ``u`` in [0, 1] to draws of ``spec`` (inverse CDF; 1 comes only from Morris levels)."""
     u = np.asarray(u, dtype=float)
     if spec.dist == "uniform":
         return spec.low + u * (spec.high - spec.low)
@@ -320,5 +375,5 @@ def _read_table_cached(path: str, mtime_ns: int, size: int) -> pd.DataFrame:
     return frame.reset_index(drop=True)
 
 
-__all__ = ["SOBOL_MAX_POINTS", "equilibrium_arrays", "grid_values", "philox_uniform", "sample_instances",
-           "study_size", "transform", "unit_samples", "validate_samples"]
+__all__ = ["SOBOL_MAX_POINTS", "equilibrium_arrays", "grid_values", "morris_design", "philox_uniform",
+           "saltelli_design", "sample_instances", "study_size", "transform", "unit_samples", "validate_samples"]

@@ -1,0 +1,329 @@
+"""Global sensitivity of study outputs to the varied parameters (SALib) and regional
+sensitivity of the stuck-prone indicator (Monte-Carlo filtering).
+
+``[sensitivity]`` (INTERFACE.md) makes the study *be* the method's design: Saltelli's
+cross-sampled Sobol' design (``method = "sobol"``) or Morris trajectories (``"morris"``),
+drawn in the unit cube by :mod:`wedgemc.study.sampling` and mapped through the inverse
+CDFs of the ``[vary]`` distributions. This module reads the finished instance table back
+and analyses it:
+
+* Sobol' (:func:`SALib.analyze.sobol.analyze`): first-order ``S1`` and total ``ST`` indices
+  (and ``S2`` with ``second_order``), 95 % bootstrap confidence half-widths ``*_conf``.
+  Indices are about the variance of the output over the *sampled* distribution, so they
+  do not depend on whether a parameter was drawn uniformly or in log space.
+* Morris (:func:`SALib.analyze.morris.analyze`): ``mu_star`` (mean absolute elementary
+  effect), its bootstrap ``mu_star_conf``, ``mu`` and ``sigma``. Elementary effects are
+  taken in the unit cube of the design, i.e. per whole range of each parameter (log range
+  for loguniform), so the numbers of different parameters compare directly.
+
+Stuck-proneness is a 0/1 outcome, which variance-based indices describe poorly (a step in
+theta gives a large ST but says nothing about *where* the step is). Regional sensitivity
+answers that, on any sampled study (:func:`regional_sensitivity`): Hornberger and Spear's
+Monte-Carlo filtering splits the instances into stuck-prone and stuck-free and compares
+each parameter's distribution in the two groups with the two-sample Kolmogorov-Smirnov
+statistic (0: the parameter does not separate them; 1: complete separation), and a profile
+of the stuck-prone share per range of the parameter shows which ranges are stuck-prone.
+SALib's ``rsa`` function is *not* used for this: it bins the output (or a parameter) by
+percentiles and skips every bin whose output is constant, which for a 0/1 indicator is
+every bin of the output and every pure bin of a parameter, and its Cramér-von Mises
+statistic is not valid for the tied 0/1 values (checked with SALib 1.6).
+
+Files (``sensitivity/``): ``indices.parquet``, one row per (``method``, ``output``,
+``parameter``[, ``parameter_2``]) — the method's rows plus ``method = "rsa"`` rows of the
+stuck-prone indicator (``ks``, ``ks_pvalue``); ``regional.parquet`` (written for any
+sampled study, with or without ``[sensitivity]``), the profiles (``parameter``, ``bin``,
+``low``, ``high``, ``centre``, ``count``, ``stuck_prone_share``, ``ks``, ``ks_pvalue``).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from wedgemc.atlas.shards import atomic_write, read_instances
+from wedgemc.ensemble import INITIAL_COLUMNS
+from wedgemc.model.params import PARAMETER_NAMES
+from wedgemc.study.config import StudyConfig
+from wedgemc.study.config_vary import VarySpec
+
+SENSITIVITY_DIR = "sensitivity"
+INDICES_FILE = "indices.parquet"
+REGIONAL_FILE = "regional.parquet"
+
+#: Confidence level of every bootstrap interval.
+CONF_LEVEL = 0.95
+#: Parameter ranges of a regional-sensitivity profile (a discrete axis with at most
+#: :data:`MAX_DISCRETE_VALUES` values gets one bin per value instead).
+REGIONAL_BINS = 10
+MAX_DISCRETE_VALUES = 60
+
+#: Columns of ``indices.parquet`` in order (NaN where a method does not define one).
+INDEX_COLUMNS = ("method", "output", "parameter", "parameter_2", "S1", "S1_conf", "ST", "ST_conf", "S2",
+                 "S2_conf", "mu_star", "mu_star_conf", "mu", "sigma", "ks", "ks_pvalue", "n", "n_imputed",
+                 "output_std")
+
+
+def salib_problem(names: Sequence[str]) -> dict:
+    """SALib problem of the unit-cube design (the study maps it to the ``[vary]`` ranges)."""
+    return {"num_vars": len(names), "names": list(names), "bounds": [[0.0, 1.0]] * len(names)}
+
+
+# --------------------------------------------------------------------------- SALib indices
+def analyse_indices(table: pd.DataFrame, config: StudyConfig) -> pd.DataFrame:
+    """Sobol' or Morris indices of every ``[sensitivity] outputs`` column of a study.
+
+    Parameters
+    ----------
+    table
+        The instance table of the *whole* study: ``instance_id`` 0 .. n-1 (any order)
+        and the output columns; n must be the design size.
+    config
+        The study (its ``[sensitivity]``, ``[vary]`` and seed).
+
+    Returns
+    -------
+    pandas.DataFrame
+        :data:`INDEX_COLUMNS`, one row per (output, parameter) and, with
+        ``second_order``, one per (output, parameter, parameter_2).
+
+    Notes
+    -----
+    A non-finite output (an instance that diverged) cannot enter the estimators; it is
+    replaced by the mean of the finite values of that output and counted in
+    ``n_imputed``. A constant output gets zero indices from SALib; ``output_std = 0``
+    tells it apart from a real zero.
+    """
+    from SALib.analyze import morris as morris_analyze
+    from SALib.analyze import sobol as sobol_analyze
+
+    sens = config.sensitivity
+    if sens is None:
+        raise ValueError("the config has no [sensitivity] table")
+    names = list(config.varied)
+    expected = sens.design_size(len(names))
+    ordered = table.sort_values("instance_id", kind="stable").reset_index(drop=True)
+    ids = ordered["instance_id"].to_numpy()
+    if len(ordered) != expected or not np.array_equal(ids, np.arange(expected)):
+        raise ValueError(f"the {sens.method} design has {expected} instances 0..{expected - 1}; "
+                         f"the table has {len(ordered)} rows (a study must be complete to be analysed)")
+    problem = salib_problem(names)
+    # Bootstrap needs >= 1 resample in SALib; with bootstrap = 0 the intervals are dropped.
+    resamples = max(sens.bootstrap, 2)
+    rows: list[dict] = []
+    design = None
+    if sens.method == "morris":
+        from wedgemc.study.sampling import unit_samples
+
+        design = np.asarray(unit_samples(config, 0, expected))
+    for output in sens.outputs:
+        y, n_imputed = _finite_output(ordered[output])
+        base = {"method": sens.method, "output": output, "n": expected, "n_imputed": n_imputed,
+                "output_std": float(np.std(y))}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # constant outputs divide by 0
+            if sens.method == "sobol":
+                si = sobol_analyze.analyze(problem, y, calc_second_order=sens.second_order,
+                                           num_resamples=resamples, conf_level=CONF_LEVEL,
+                                           seed=config.study.seed)
+            else:
+                si = morris_analyze.analyze(problem, design, y, num_resamples=resamples,
+                                            conf_level=CONF_LEVEL, num_levels=sens.num_levels,
+                                            seed=config.study.seed)
+        rows.extend(_method_rows(si, names, base, sens.method, sens.bootstrap > 0,
+                                 sens.method == "sobol" and sens.second_order))
+    return _tidy(rows)
+
+
+def _finite_output(column: pd.Series) -> tuple[np.ndarray, int]:
+    y = column.to_numpy(dtype=float)
+    bad = ~np.isfinite(y)
+    if bad.any():
+        y = y.copy()
+        y[bad] = float(np.mean(y[~bad])) if (~bad).any() else 0.0
+    return y, int(bad.sum())
+
+
+def _method_rows(si: dict, names: list[str], base: dict, method: str, with_conf: bool,
+                 second_order: bool) -> list[dict]:
+    keys = {"sobol": ("S1", "S1_conf", "ST", "ST_conf"), "morris": ("mu_star", "mu_star_conf", "mu", "sigma")}
+    rows = []
+    for j, name in enumerate(names):
+        row = {**base, "parameter": name}
+        for key in keys[method]:
+            row[key] = float(si[key][j])
+            if key.endswith("_conf") and not with_conf:
+                row[key] = math.nan
+        rows.append(row)
+    if second_order:
+        for j, k in zip(*np.triu_indices(len(names), 1)):
+            rows.append({**base, "parameter": names[j], "parameter_2": names[k], "S2": float(si["S2"][j, k]),
+                         "S2_conf": float(si["S2_conf"][j, k]) if with_conf else math.nan})
+    return rows
+
+
+def _tidy(rows: list[dict]) -> pd.DataFrame:
+    frame = pd.DataFrame(rows)
+    for column in INDEX_COLUMNS:
+        if column not in frame:
+            frame[column] = None if column in ("parameter_2",) else math.nan
+    frame = frame[list(INDEX_COLUMNS)]
+    numeric = [c for c in INDEX_COLUMNS if c not in ("method", "output", "parameter", "parameter_2")]
+    frame[numeric] = frame[numeric].astype(float)
+    frame["parameter_2"] = frame["parameter_2"].astype(object).where(frame["parameter_2"].notna(), None)
+    return frame
+
+
+# --------------------------------------------------------------------------- regional sensitivity
+def regional_parameters(config: StudyConfig, table: pd.DataFrame) -> list[str]:
+    """Parameters whose influence regional sensitivity measures.
+
+    The ``[vary]`` names; for a table study every parameter or initial-value column that
+    is not constant.
+    """
+    if config.vary:
+        return list(config.varied)
+    candidates = [c for c in (*PARAMETER_NAMES, *INITIAL_COLUMNS) if c in table]
+    return [c for c in candidates if table[c].nunique(dropna=True) > 1]
+
+
+def regional_sensitivity(table: pd.DataFrame, parameters: Sequence[str],
+                         specs: Sequence[VarySpec] = (), bins: int = REGIONAL_BINS
+                         ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Monte-Carlo filtering of the stuck-prone indicator (Hornberger and Spear, 1981).
+
+    Parameters
+    ----------
+    table
+        Instance rows with ``stuck_prone`` and the parameter columns.
+    parameters
+        Columns to test.
+    specs
+        ``[vary]`` specs of some parameters: their ranges (and log scale) set the bins.
+    bins
+        Ranges per continuous parameter in the profile.
+
+    Returns
+    -------
+    summary : pandas.DataFrame
+        One row per parameter (:data:`INDEX_COLUMNS`, ``method = "rsa"``, ``output =
+        "stuck_prone"``): ``ks`` is the two-sample Kolmogorov-Smirnov distance between
+        the parameter's distribution over the stuck-prone and over the stuck-free
+        instances, ``ks_pvalue`` its p-value, ``n`` the instances, ``n_imputed`` 0.
+    profile : pandas.DataFrame
+        ``parameter``, ``bin``, ``low``, ``high``, ``centre``, ``count``,
+        ``stuck_prone_share``, and the parameter's ``ks`` / ``ks_pvalue`` on each row.
+    """
+    from scipy.stats import ks_2samp
+
+    by_name = {spec.name: spec for spec in specs}
+    prone = table["stuck_prone"].to_numpy(dtype=bool)
+    summary, profiles = [], []
+    for name in parameters:
+        x = table[name].to_numpy(dtype=float)
+        ok = np.isfinite(x)
+        a, b = x[ok & prone], x[ok & ~prone]
+        ks = pvalue = math.nan
+        if len(a) and len(b):
+            test = ks_2samp(a, b)
+            ks, pvalue = float(test.statistic), float(test.pvalue)
+        summary.append({"method": "rsa", "output": "stuck_prone", "parameter": name, "ks": ks,
+                        "ks_pvalue": pvalue, "n": int(ok.sum()), "n_imputed": 0,
+                        "output_std": float(np.std(prone[ok])) if ok.any() else math.nan})
+        profile = _profile(name, x[ok], prone[ok], by_name.get(name), bins)
+        profile["ks"], profile["ks_pvalue"] = ks, pvalue  # the profile file stands alone
+        profiles.append(profile)
+    return _tidy(summary), pd.concat(profiles, ignore_index=True) if profiles else _empty_profile()
+
+
+def _empty_profile() -> pd.DataFrame:
+    return pd.DataFrame({"parameter": pd.Series(dtype=object), "bin": pd.Series(dtype=np.int32),
+                         **{c: pd.Series(dtype=float) for c in ("low", "high", "centre", "count",
+                                                                "stuck_prone_share", "ks", "ks_pvalue")}})
+
+
+def _profile(name: str, x: np.ndarray, prone: np.ndarray, spec: VarySpec | None, bins: int) -> pd.DataFrame:
+    values = np.unique(x)
+    if len(values) == 0:
+        return _empty_profile()
+    designed = spec is not None and (spec.dist == "choice" or spec.n is not None)
+    if len(values) <= bins or (designed and len(values) <= MAX_DISCRETE_VALUES):
+        # A discrete axis (choice, grid): one bin per value, centred on it.
+        index = np.searchsorted(values, x)
+        low = high = centre = values
+    else:
+        log = spec is not None and spec.dist == "loguniform"
+        lo, hi = (spec.low, spec.high) if spec is not None and spec.dist in ("uniform", "loguniform") \
+            else (float(values[0]), float(values[-1]))
+        edges = np.geomspace(lo, hi, bins + 1) if log else np.linspace(lo, hi, bins + 1)
+        index = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, bins - 1)
+        low, high = edges[:-1], edges[1:]
+        centre = np.sqrt(low * high) if log else 0.5 * (low + high)
+    count = np.bincount(index, minlength=len(low))
+    hits = np.bincount(index, weights=prone.astype(float), minlength=len(low))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = np.where(count > 0, hits / np.maximum(count, 1), np.nan)
+    return pd.DataFrame({"parameter": name, "bin": np.arange(len(low), dtype=np.int32), "low": low,
+                         "high": high, "centre": centre, "count": count.astype(float),
+                         "stuck_prone_share": share})
+
+
+# --------------------------------------------------------------------------- files
+def write_sensitivity(config: StudyConfig, folder: str | Path, paths: Sequence[Path],
+                      complete: bool = True) -> dict[str, Path]:
+    """Write ``sensitivity/indices.parquet`` (with ``[sensitivity]``) and ``regional.parquet``.
+
+    Parameters
+    ----------
+    config
+        The study.
+    folder
+        The study folder.
+    paths
+        Its instance shards.
+    complete
+        Whether every shard is on disk; the Sobol'/Morris estimators need the whole
+        design, so an incomplete study gets only the regional analysis.
+
+    Returns
+    -------
+    dict
+        ``{"indices": path, "regional": path}`` for the files written.
+    """
+    out_dir = Path(folder) / SENSITIVITY_DIR
+    columns = ["instance_id", "stuck_prone"]
+    if config.sensitivity is not None:
+        columns += list(config.sensitivity.outputs)
+    columns += list(config.varied) if config.vary else [*PARAMETER_NAMES, *INITIAL_COLUMNS]
+    table = read_instances(list(paths), columns=list(dict.fromkeys(columns)))
+    written: dict[str, Path] = {}
+    summary, profile = regional_sensitivity(table, regional_parameters(config, table), config.vary)
+    if config.sensitivity is not None:
+        parts = [analyse_indices(table, config), summary] if complete else [summary]
+        written["indices"] = _write_frame(pd.concat(parts, ignore_index=True), out_dir / INDICES_FILE)
+    written["regional"] = _write_frame(profile, out_dir / REGIONAL_FILE)
+    return written
+
+
+def _write_frame(frame: pd.DataFrame, path: Path) -> Path:
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    return atomic_write(path, lambda stream: pq.write_table(table, stream))
+
+
+def read_sensitivity(folder: str | Path) -> tuple[pd.DataFrame | None, pd.DataFrame | None]:
+    """``(indices, regional)`` of a study folder; ``None`` for a file that is not there."""
+    out_dir = Path(folder) / SENSITIVITY_DIR
+    read = [pd.read_parquet(out_dir / name) if (out_dir / name).is_file() else None
+            for name in (INDICES_FILE, REGIONAL_FILE)]
+    return read[0], read[1]
+
+
+__all__ = ["INDEX_COLUMNS", "INDICES_FILE", "REGIONAL_FILE", "SENSITIVITY_DIR", "analyse_indices",
+           "read_sensitivity", "regional_parameters", "regional_sensitivity", "salib_problem",
+           "write_sensitivity"]
