@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from wedgemc.classify import classify_instance, label_histogram
+from wedgemc.classify.batch import classify_records
 from wedgemc.engine import layout
 from wedgemc.engine.runtime import ensure_taichi
 from wedgemc.settings import ClassifySettings, IntegrateSettings
@@ -89,19 +90,16 @@ class TaichiEngine:
         return BatchRecords(n=n, **{name: array[:n] for name, array in self._buffers.items()})
 
     def classify_batch(self, records: BatchRecords, prepared: pd.DataFrame) -> dict[str, list]:
-        """Instance columns of every row of a batch (the shared classifier)."""
-        out: dict[str, list] = {key: [] for key in _RESULT_KEYS}
-        kernels = self.kernels
-        R = self.integrate.record_periods
-        capacity = records.mappings.shape[1]
+        """Instance columns of every row of a batch, vectorised over the rows.
+
+        Same values as :func:`classify_row` row by row (see
+        :func:`wedgemc.classify.batch.classify_records`), at a fraction of the cost.
+        """
         periods = (2.0 * np.pi / prepared["Omega"].to_numpy(float))
         self_locking = (np.tan(prepared["theta"].to_numpy(float)) <= prepared["mu"].to_numpy(float))
-        for row in range(records.n):
-            summary = classify_row(records, row, R, capacity, float(periods[row]), self.classify, kernels)
-            summary["self_locking"] = bool(self_locking[row])
-            for key in _RESULT_KEYS:
-                out[key].append(summary[key])
-        return out
+        columns = classify_records(records, self.integrate.record_periods, periods, self.classify, self.kernels)
+        columns["self_locking"] = self_locking[:records.n].tolist()
+        return {key: columns[key] for key in _RESULT_KEYS}
 
 
 def window_mappings(records: BatchRecords, row: int, capacity: int) -> tuple[np.ndarray, np.ndarray, bool]:
