@@ -19,15 +19,12 @@ from wedgemc.classify import classify_instance, label_histogram
 from wedgemc.classify.batch import classify_records
 from wedgemc.engine import layout
 from wedgemc.engine.runtime import ensure_taichi
+from wedgemc.ensemble import RESULT_COLUMNS
 from wedgemc.settings import ClassifySettings, IntegrateSettings
 from wedgemc.status import Status
 
-#: Result columns produced per instance (besides the parameters), as in wedgemc.ensemble.
-_RESULT_KEYS = (
-    "status", "period", "structure", "structure_family", "n_impacts", "stuck_fraction",
-    "stick_fraction", "stuck_prone", "self_locking", "x1_min", "x1_max", "accel1_min",
-    "accel1_max", "friction_work_up", "friction_work_down",
-)
+#: Result columns produced per instance (besides the parameters and initial values).
+_RESULT_KEYS = RESULT_COLUMNS
 
 
 def mapping_capacity(classify: ClassifySettings) -> int:

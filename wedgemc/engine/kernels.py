@@ -377,7 +377,7 @@ def integrate_instances(
                 tau_end = period - s
                 first_step = 1
                 while True:
-                    if first_step == 0 and not in_window:
+                    if first_step == 0 and (free or not in_window):
                         # Fast scan: outside the record window there is nothing to gather
                         # per step, so advance whole steps with the propagators alone while
                         # no event function can have crossed zero (a negative value or an
@@ -385,6 +385,9 @@ def integrate_instances(
                         # that holds a candidate, and the last one (to T exactly).
                         k_start = k
                         if free:
+                            # In the window FREE steps also feed the bolster extremes: grid
+                            # values here, and a step where the velocity or the jerk changes
+                            # sign goes to the general step, which locates the extremum.
                             while k < n_steps:
                                 pa = propagate(m_a, xa, va, cos_p, sin_p)
                                 pb = propagate(m_b, xb, vb, cos_p, sin_p)
@@ -393,7 +396,19 @@ def integrate_instances(
                                 if f1_f < 0.0 or (d1_prev < 0.0 and d1_f > 0.0):
                                     break
                                 cos_f = cos_p * cos_step - sin_p * sin_step
-                                sin_p = sin_p * cos_step + cos_p * sin_step
+                                sin_f = sin_p * cos_step + cos_p * sin_step
+                                if in_window:
+                                    aa_f = b_a + q_a * cos_f - c_a * pa[1] - k_a * pa[0]
+                                    ja_f = -q_a * omega * sin_f - c_a * aa_f - k_a * pa[1]
+                                    if va * pa[1] < 0.0 or ja * ja_f < 0.0:
+                                        break
+                                    extremes[i, 0] = ti.min(extremes[i, 0], pa[0])
+                                    extremes[i, 1] = ti.max(extremes[i, 1], pa[0])
+                                    extremes[i, 2] = ti.min(extremes[i, 2], aa_f)
+                                    extremes[i, 3] = ti.max(extremes[i, 3], aa_f)
+                                    aa = aa_f
+                                    ja = ja_f
+                                sin_p = sin_f
                                 cos_p = cos_f
                                 xa = pa[0]
                                 va = pa[1]
