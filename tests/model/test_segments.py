@@ -198,9 +198,12 @@ def test_initial_conditions(problem):
     (c, k, b, Q, Omega, phase0, x0, v0), _ = problem
     x, v, a = Segment(c, k, b, Q, Omega, phase0, x0, v0).state(0.0)
     sx, sv, sa = scales(c, k, b, Q, Omega, x0, v0, 0.0)
-    assert abs(x - x0) <= 1e-13 * sx
-    assert abs(v - v0) <= 1e-13 * sv
-    assert abs(a - (b + Q * math.cos(phase0) - c * v0 - k * x0)) <= 1e-13 * sa
+    # The absolute floor covers subnormal inputs (e.g. Q = 2.2e-308, found by hypothesis),
+    # where intermediate products underflow and a relative bound means nothing.
+    floor = 1e-290
+    assert abs(x - x0) <= 1e-13 * sx + floor
+    assert abs(v - v0) <= 1e-13 * sv + floor
+    assert abs(a - (b + Q * math.cos(phase0) - c * v0 - k * x0)) <= 1e-13 * sa + floor
 
 
 @settings(max_examples=300, deadline=None)
