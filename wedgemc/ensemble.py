@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from wedgemc.errors import ConfigError
-from wedgemc.model.initial import InitialState, contact_tolerance, static_equilibrium
+from wedgemc.model.initial import INITIAL_MODES, InitialState, contact_tolerance, static_equilibrium
 from wedgemc.model.params import PARAMETER_NAMES, PRESETS, Parameters
 from wedgemc.settings import ClassifySettings, IntegrateSettings, coerce_settings
 
@@ -130,6 +130,7 @@ def integrate_ensemble(
     preset: str | None = None,
     batch_size: int = 65536,
     progress: ProgressCallback | None = None,
+    initial_mode: str = "auto",
 ) -> pd.DataFrame:
     """Integrate and classify every row of ``table`` (INTERFACE.md Python API).
 
@@ -149,6 +150,9 @@ def integrate_ensemble(
         Instances per kernel launch (memory is bounded by one batch).
     progress
         Called with the number of instances finished since the last call.
+    initial_mode
+        How every row's initial state is read (MODEL.md §9): ``"auto"`` (default),
+        ``"free"`` or ``"stick"`` (``[initial] mode``).
 
     Returns
     -------
@@ -161,14 +165,16 @@ def integrate_ensemble(
         raise ConfigError("engine", engine, "one of " + ", ".join(map(repr, ENGINES)))
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ConfigError("batch_size", batch_size, "an integer >= 1")
+    if initial_mode not in INITIAL_MODES:
+        raise ConfigError("initial.mode", initial_mode, "one of " + ", ".join(map(repr, INITIAL_MODES)))
     prepared = prepare_table(table, preset)
     if engine == "taichi":
         from wedgemc.engine.ensemble import run_taichi_ensemble
 
         results = run_taichi_ensemble(prepared, integrate, classify, arch=arch, batch_size=batch_size,
-                                      progress=progress)
+                                      progress=progress, initial_mode=initial_mode)
     else:
-        results = _run_reference(prepared, integrate, classify, progress)
+        results = _run_reference(prepared, integrate, classify, progress, initial_mode)
     return assemble_instance_table(prepared, results)
 
 
@@ -187,13 +193,13 @@ def assemble_instance_table(prepared: pd.DataFrame, results: Mapping[str, Any]) 
 
 
 def _run_reference(prepared: pd.DataFrame, integrate: IntegrateSettings, classify: ClassifySettings,
-                   progress: ProgressCallback | None) -> dict[str, list]:
+                   progress: ProgressCallback | None, initial_mode: str = "auto") -> dict[str, list]:
     from wedgemc.orbit import simulate
 
     results: dict[str, list] = {name: [] for name in RESULT_COLUMNS}
     initial_values = prepared[list(INITIAL_COLUMNS)].to_numpy(float)
     for params, (t0, x1, y1, x2, y2) in zip(iter_parameters(prepared), initial_values):
-        initial = InitialState(t0=t0, x1=x1, y1=y1, x2=x2, y2=y2)
+        initial = InitialState(t0=t0, x1=x1, y1=y1, x2=x2, y2=y2, mode=initial_mode)
         summary = simulate(params, initial, engine="reference", integrate=integrate, classify=classify).summary
         for name in RESULT_COLUMNS:
             results[name].append(summary[name])

@@ -157,13 +157,14 @@ def _word_complete(starts: np.ndarray, complete: bool, summary: dict, record_per
 
 def run_taichi_ensemble(prepared: pd.DataFrame, integrate: IntegrateSettings, classify: ClassifySettings,
                         arch: str = "cpu", batch_size: int = 65536,
-                        progress: Callable[[int], None] | None = None) -> dict[str, list]:
+                        progress: Callable[[int], None] | None = None,
+                        initial_mode: str = "auto") -> dict[str, list]:
     """Result columns for a prepared table, integrated in batches of ``batch_size``."""
     engine = TaichiEngine(integrate, classify, arch=arch, batch_size=min(batch_size, max(1, len(prepared))))
     out: dict[str, list] = {key: [] for key in _RESULT_KEYS}
     for start in range(0, len(prepared), engine.batch_size):
         batch = prepared.iloc[start:start + engine.batch_size]
-        records = engine.run_batch(batch)
+        records = engine.run_batch(batch, initial_mode)
         columns = engine.classify_batch(records, batch)
         for key in _RESULT_KEYS:
             out[key].extend(columns[key])

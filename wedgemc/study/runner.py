@@ -174,7 +174,7 @@ def compute_shard(config: StudyConfig, folder: Path, shard: ShardRange, *, engin
     else:
         table = integrate_ensemble(samples, config.integrate, config.classify, engine=engine,
                                    arch=config.execution.arch, batch_size=config.execution.batch_size,
-                                   progress=progress)
+                                   progress=progress, initial_mode=switching.initial_mode(config))
     if len(table) != shard.stop - shard.start:
         raise RuntimeError(f"the engine returned {len(table)} rows for {shard.stop - shard.start} instances")
     if config.classify.refine:

@@ -77,6 +77,11 @@ def empty_events() -> pd.DataFrame:
 
 
 # --------------------------------------------------------------------------- integration
+def initial_mode(config: Any) -> str:
+    """``[initial] mode`` of a study (``"auto"`` without an ``[initial]`` table)."""
+    return config.initial.mode if config.initial is not None else "auto"
+
+
 def integrate_with_switching(samples: pd.DataFrame, config: Any, engine: str,
                              progress: Callable[[int], None] | None = None
                              ) -> tuple[pd.DataFrame, pd.DataFrame, int]:
@@ -127,7 +132,7 @@ def _run_taichi(prepared: pd.DataFrame, config: Any, progress: Callable[[int], N
     parts, truncated = [], 0
     for start in range(0, len(prepared), launch):
         batch = prepared.iloc[start:start + launch]
-        records = engine.run_batch(batch)
+        records = engine.run_batch(batch, initial_mode(config))
         for key, values in engine.classify_batch(records, batch).items():
             results[key].extend(values)
         counts = np.minimum(records.flags[:, kernels.FLAG_EVENTS], capacity)
@@ -169,7 +174,7 @@ def _run_reference(prepared: pd.DataFrame, config: Any, progress: Callable[[int]
     values = prepared[list(INITIAL_COLUMNS)].to_numpy(float)
     ids = prepared["instance_id"].to_numpy(np.int64)
     for i, (params, (t0, x1, y1, x2, y2)) in enumerate(zip(iter_parameters(prepared), values)):
-        initial = InitialState(t0=t0, x1=x1, y1=y1, x2=x2, y2=y2)
+        initial = InitialState(t0=t0, x1=x1, y1=y1, x2=x2, y2=y2, mode=initial_mode(config))
         run = simulate(params, initial, engine="reference", integrate=integrate, classify=config.classify)
         for name in RESULT_COLUMNS:
             results[name].append(run.summary[name])
