@@ -23,30 +23,16 @@ from typing import Any
 
 import numpy as np
 
-from wedgemc.classify.attractors import _ABSOLUTE_FLOOR, _RELATIVE_FLOOR, NO_MOTION_STRUCTURE, STUCK_LABEL
+from wedgemc.classify.attractors import (
+    _ABSOLUTE_FLOOR, _RELATIVE_FLOOR, INSTANCE_COLUMNS, NO_MOTION_STRUCTURE, STUCK_LABEL,
+)
 from wedgemc.classify.words import canonical_structure, label_histogram, structure_family
 from wedgemc.status import Mode, Status
 
 __all__ = ["BATCH_COLUMNS", "classify_records"]
 
-#: Keys of the dict returned by :func:`classify_records`, in column order.
-BATCH_COLUMNS: tuple[str, ...] = (
-    "status",
-    "period",
-    "structure",
-    "structure_family",
-    "n_impacts",
-    "stuck_fraction",
-    "stick_fraction",
-    "friction_work_up",
-    "friction_work_down",
-    "x1_min",
-    "x1_max",
-    "accel1_min",
-    "accel1_max",
-    "stuck_prone",
-    "word",
-)
+#: Keys of the dict returned by :func:`classify_records`: those of the per-row classifier.
+BATCH_COLUMNS: tuple[str, ...] = INSTANCE_COLUMNS
 
 # Rows per block of the period search: bounds the temporary (rows, R + 1, 4) arrays to a
 # few tens of MB even for batches of 65536 rows and long record windows.
