@@ -15,12 +15,12 @@ call does.
 
 __version__ = "0.1.0"  # first: submodules read it while the package initialises
 
-from wedgemc.ensemble import INSTANCE_TABLE_COLUMNS, integrate_ensemble
+from wedgemc.simulation.ensemble import INSTANCE_TABLE_COLUMNS, integrate_ensemble
 from wedgemc.errors import ConfigError, WedgemcError
 from wedgemc.model.initial import InitialState, static_equilibrium
 from wedgemc.model.params import PARAMETER_NAMES, PRESETS, Parameters
-from wedgemc.orbit import OrbitResult, simulate
-from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.simulation.orbit import OrbitResult, simulate
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 from wedgemc.study.config import StudyConfig, load_config
 
 __all__ = [

@@ -128,7 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 # --------------------------------------------------------------------- orbit
 def _orbit(args: argparse.Namespace) -> int:
-    from wedgemc.orbit_output import run_orbit_command
+    from wedgemc.commands.orbit import run_orbit_command
 
     if args.periods is not None and args.periods < 1:
         raise ConfigError("--periods", args.periods, "an integer >= 1")
@@ -158,7 +158,7 @@ def _print_orbit_summary(result: Any, folder: Path) -> None:
     print(f"bolster x1       [{s['x1_min']:.6g}, {s['x1_max']:.6g}]    "
           f"accel1 [{s['accel1_min']:.6g}, {s['accel1_max']:.6g}]")
     if "refined" in result.extra:
-        from wedgemc.orbits.commands import format_refinement
+        from wedgemc.commands.continuation import format_refinement
 
         for line in format_refinement(result.extra):
             print(line)
@@ -232,7 +232,7 @@ class _StdoutToStderr:
 
 # ------------------------------------------------------------------ continue
 def _continue(args: argparse.Namespace) -> int:
-    from wedgemc.orbits.commands import continuation_json, format_continuation, run_continue_command
+    from wedgemc.commands.continuation import continuation_json, format_continuation, run_continue_command
 
     def progress(done: int, total: int) -> None:
         if not args.quiet and not args.json and sys.stderr.isatty():
@@ -285,8 +285,8 @@ def _validate(args: argparse.Namespace) -> int:
 
 # --------------------------------------------------------------------- bench
 def _bench(args: argparse.Namespace) -> int:
-    from wedgemc.bench import DEFAULT_PERIODS, DEFAULT_SIZES, parse_periods, parse_sizes, run_benchmark
-    from wedgemc.bench_report import format_report, json_line
+    from wedgemc.bench.suite import DEFAULT_PERIODS, DEFAULT_SIZES, parse_periods, parse_sizes, run_benchmark
+    from wedgemc.bench.report import format_report, json_line
 
     sizes = parse_sizes(args.sizes) if args.sizes else DEFAULT_SIZES
     periods = parse_periods(args.periods) if args.periods else DEFAULT_PERIODS

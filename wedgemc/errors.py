@@ -1,6 +1,6 @@
 """Exceptions raised by wedgemc for bad user input.
 
-Kernels never raise: per-instance failures are status codes (``wedgemc.status``).
+Kernels never raise: per-instance failures are status codes (``wedgemc.contract.status``).
 Only user input that cannot be run at all raises, and the message always names the
 offending key, the value that arrived and what is allowed.
 """

@@ -11,7 +11,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from tests.atlas.synthetic import write_synthetic_shards
+from tests.support.synthetic_atlas import write_synthetic_shards
 from wedgemc.atlas.aggregate import ATLAS_METADATA_KEY, AtlasAxis, aggregate_atlas, atlas_axes, write_atlas
 from wedgemc.atlas.shards import read_instances
 from wedgemc.study.config import parse_config
@@ -85,7 +85,7 @@ def test_cell_layout_is_c_order_with_centres_and_edges(tmp_path):
 
 
 def test_dominant_structure_ties_go_to_the_first_name(tmp_path):
-    from tests.atlas.synthetic import synthetic_instances
+    from tests.support.synthetic_atlas import synthetic_instances
     from wedgemc.atlas.shards import shard_path, write_shard
 
     frame = synthetic_instances(np.random.default_rng(0), 0, 4)

@@ -10,12 +10,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tests.atlas.synthetic import synthetic_instances
+from tests.support.synthetic_atlas import synthetic_instances
 from wedgemc.atlas.shards import (
     INSTANCE_SCHEMA, atomic_write, atomic_write_text, list_shards, read_instances, read_shard_identity, shard_index,
     shard_name, shard_path, stray_temporary_files, write_shard,
 )
-from wedgemc.ensemble import INSTANCE_TABLE_COLUMNS
+from wedgemc.simulation.ensemble import INSTANCE_TABLE_COLUMNS
 
 
 def test_schema_lists_every_instance_column_with_interface_types():

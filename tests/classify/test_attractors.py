@@ -17,7 +17,7 @@ from wedgemc.classify import (
     is_still_converging,
     state_scales,
 )
-from wedgemc.status import EventKind, Mode, Status, status_label
+from wedgemc.contract.status import EventKind, Mode, Status, status_label
 
 R = 32
 OMEGA = 2.0

@@ -6,13 +6,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from tests.engine.crosscheck import random_instances
+from tests.support.crosscheck import random_instances
 from tests.engine.test_engine_golden import case_table
-from tests.golden import load_cases
+from tests.support.golden import load_cases
 from wedgemc.classify.batch import BATCH_COLUMNS, classify_records
 from wedgemc.engine.ensemble import BatchRecords, TaichiEngine, classify_row
-from wedgemc.ensemble import prepare_table
-from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.simulation.ensemble import prepare_table
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 
 # The kernel's record columns, without importing Taichi for the synthetic cases.
 KERNELS = SimpleNamespace(FLAG_DIVERGED=0, FLAG_OVERFLOW=1, FLAG_WINDOW_LABEL=2, FLAG_MAPPINGS=3, FLAG_EVENTS=4,

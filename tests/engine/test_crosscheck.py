@@ -17,14 +17,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tests.engine.crosscheck import random_instances, reference_orbit
+from tests.support.crosscheck import random_instances, reference_orbit
 from wedgemc.engine.ensemble import TaichiEngine, classify_row
-from wedgemc.ensemble import prepare_table
+from wedgemc.simulation.ensemble import prepare_table
 from wedgemc.engine.single import events_frame
 from wedgemc.model.initial import static_equilibrium
 from wedgemc.model.params import Parameters
 from wedgemc.reference.integrator import integrate_reference
-from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 
 FULL = os.environ.get("WEDGEMC_FULL_TESTS") == "1"
 N_INSTANCES = 300

@@ -4,11 +4,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tests.golden import assert_matches_golden, load_cases
+from tests.support.golden import assert_matches_golden, load_cases
 from wedgemc.engine.layout import INDEX, pack_instances
-from wedgemc.ensemble import integrate_ensemble, prepare_table
-from wedgemc.orbit import simulate
-from wedgemc.settings import IntegrateSettings
+from wedgemc.simulation.ensemble import integrate_ensemble, prepare_table
+from wedgemc.simulation.orbit import simulate
+from wedgemc.contract.settings import IntegrateSettings
 
 CASES = load_cases()
 
@@ -68,7 +68,7 @@ def test_results_do_not_depend_on_the_number_of_cpu_threads(tmp_path, golden_tab
     script = (
         "import sys; sys.path.insert(0, '.');"
         "from tests.engine.test_engine_golden import CASES, case_table;"
-        "from wedgemc.ensemble import integrate_ensemble;"
+        "from wedgemc.simulation.ensemble import integrate_ensemble;"
         f"integrate_ensemble(case_table(CASES), integrate=CASES[0].integrate).to_parquet({str(tmp_path / 'one.parquet')!r})"
     )
     env = dict(os.environ, WEDGEMC_CPU_THREADS="1")

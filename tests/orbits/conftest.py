@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from tests.golden import load_cases
-from wedgemc.orbit import OrbitResult, classify_run, events_frame, mappings_frame
+from tests.support.golden import load_cases
+from wedgemc.simulation.orbit import OrbitResult, classify_run, events_frame, mappings_frame
 from wedgemc.reference.integrator import integrate_reference
 
 CASES = {case.case_id: case for case in load_cases()}

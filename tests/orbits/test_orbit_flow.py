@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from wedgemc.orbits.flow import FlowState, flow, label_mode, reduced_dimension
-from wedgemc.status import Mode
+from wedgemc.contract.status import Mode
 
 
 @pytest.mark.parametrize("case_id", ["G01", "G05", "F07", "F10"])

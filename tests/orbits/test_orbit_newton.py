@@ -7,8 +7,8 @@ import pytest
 
 from tests.orbits.conftest import CASES, PERIODIC
 from wedgemc.model.params import Parameters
-from wedgemc.orbit import simulate
-from wedgemc.orbits.commands import REFINE_FIELDS, format_refinement, refine_orbit
+from wedgemc.simulation.orbit import simulate
+from wedgemc.commands.continuation import REFINE_FIELDS, format_refinement, refine_orbit
 from wedgemc.orbits.flow import FlowState
 from wedgemc.orbits.newton import choose_section, cyclic_equal, newton_fixed_point
 from wedgemc.orbits.periodic import refine_at, refine_simulated
@@ -150,7 +150,7 @@ def test_recentering_moves_the_section_away_from_the_events(simulated, refined):
 
 
 def test_instance_columns_of_a_refined_instance():
-    from wedgemc.orbits.commands import instance_columns, refine_instance
+    from wedgemc.commands.continuation import instance_columns, refine_instance
 
     case = CASES["G02"]
     columns = instance_columns(refine_instance(case.params, case.initial, case.integrate, case.classify))

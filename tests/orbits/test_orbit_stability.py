@@ -17,7 +17,7 @@ from wedgemc.orbits.periodic import refine_at
 from wedgemc.orbits.stability import (
     NonSmoothError, eigenvalues, finite_difference_jacobian, match_eigenvalues, saltation_matrix, transition_matrix,
 )
-from wedgemc.status import EventKind, Mode
+from wedgemc.contract.status import EventKind, Mode
 
 #: Finite-difference step per case: long chatter sequences before a capture amplify the
 #: round-off of the event times (the flow of F10 is noisy at ~1e-11), so it takes a larger one.

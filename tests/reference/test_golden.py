@@ -2,8 +2,8 @@
 
 import pytest
 
-from tests.golden import assert_matches_golden, load_cases
-from wedgemc.orbit import simulate
+from tests.support.golden import assert_matches_golden, load_cases
+from wedgemc.simulation.orbit import simulate
 
 CASES = load_cases()
 

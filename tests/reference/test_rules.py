@@ -10,10 +10,10 @@ from hypothesis import strategies as st
 from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState, static_equilibrium
 from wedgemc.model.params import Parameters
-from wedgemc.orbit import simulate
+from wedgemc.simulation.orbit import simulate
 from wedgemc.reference import integrator as integrator_module
 from wedgemc.reference.integrator import integrate_reference
-from wedgemc.settings import IntegrateSettings
+from wedgemc.contract.settings import IntegrateSettings
 
 SHORT = IntegrateSettings(transient_periods=30, record_periods=8)
 

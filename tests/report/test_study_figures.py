@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tests.atlas.synthetic import write_synthetic_shards
-from tests.report import kit
+from tests.support.synthetic_atlas import write_synthetic_shards
+from tests.support import report_kit as kit
 from wedgemc.atlas.aggregate import AtlasAxis, aggregate_atlas
 from wedgemc.atlas.shards import read_instances
 from wedgemc.report import atlas_figures, sensitivity_figures, style, sweep_figures, tables

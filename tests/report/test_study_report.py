@@ -12,7 +12,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from tests.report import kit
+from tests.support import report_kit as kit
 from wedgemc.errors import ConfigError
 from wedgemc.report.build import build_report
 

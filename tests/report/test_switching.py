@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tests.report import kit
+from tests.support import report_kit as kit
 from wedgemc.study.sampling import sample_instances
 from wedgemc.study.switching import (
     SWITCHING_COLUMNS, integrate_with_switching, read_switching, read_switching_identity, switching_path,

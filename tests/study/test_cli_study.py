@@ -13,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from tests.study.kit import ENGINE, instance_table, study_data, write_config
+from tests.support.study_kit import ENGINE, instance_table, study_data, write_config
 from wedgemc.cli import main
 from wedgemc.study.config import load_config
 from wedgemc.study.manifest import MANIFEST_NAME

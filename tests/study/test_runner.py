@@ -10,9 +10,9 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from tests.study.kit import ENGINE, instance_table, make_config
+from tests.support.study_kit import ENGINE, instance_table, make_config
 from wedgemc.atlas.shards import INSTANCE_SCHEMA, list_shards, shard_path
-from wedgemc.ensemble import INSTANCE_TABLE_COLUMNS, integrate_ensemble
+from wedgemc.simulation.ensemble import INSTANCE_TABLE_COLUMNS, integrate_ensemble
 from wedgemc.errors import ConfigError
 from wedgemc.study import runner
 from wedgemc.study.manifest import MANIFEST_NAME, STATUS_LABELS

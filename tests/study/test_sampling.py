@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from tests.study.kit import make_config
+from tests.support.study_kit import make_config
 from wedgemc.errors import ConfigError
 from wedgemc.model.initial import static_equilibrium
 from wedgemc.model.params import PARAMETER_NAMES, PRESETS, Parameters

@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from tests.study.kit import ENGINE
+from tests.support.study_kit import ENGINE
 from wedgemc.study.config import load_config
 from wedgemc.study.runner import run_study
 

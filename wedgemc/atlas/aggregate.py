@@ -36,7 +36,7 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from wedgemc.atlas.shards import atomic_write
-from wedgemc.status import Status
+from wedgemc.contract.status import Status
 
 if TYPE_CHECKING:  # a type only: importing wedgemc.study here would make the import order matter
     from wedgemc.study.config import StudyConfig

@@ -26,7 +26,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from wedgemc.ensemble import INSTANCE_TABLE_COLUMNS
+from wedgemc.simulation.ensemble import INSTANCE_TABLE_COLUMNS
 
 #: Folder of the instance shards inside a study folder.
 INSTANCES_DIR = "instances"

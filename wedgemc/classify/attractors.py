@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wedgemc.classify.words import canonical_structure, label_histogram, structure_family
-from wedgemc.status import Status
+from wedgemc.contract.status import Status
 
 __all__ = [
     "INSTANCE_COLUMNS",
@@ -170,7 +170,7 @@ def detect_period(
     Parameters
     ----------
     strobe_mode
-        ``(R + 1,)`` mode codes (:class:`wedgemc.status.Mode`).
+        ``(R + 1,)`` mode codes (:class:`wedgemc.contract.status.Mode`).
     strobe_state
         ``(R + 1, 4)`` states, columns ``x1, y1, x2, y2``.
     max_period

@@ -27,7 +27,7 @@ from wedgemc.classify.attractors import (
     _ABSOLUTE_FLOOR, _RELATIVE_FLOOR, INSTANCE_COLUMNS, NO_MOTION_STRUCTURE, STUCK_LABEL,
 )
 from wedgemc.classify.words import canonical_structure, label_histogram, structure_family
-from wedgemc.status import Mode, Status
+from wedgemc.contract.status import Mode, Status
 
 __all__ = ["BATCH_COLUMNS", "classify_records"]
 
@@ -218,7 +218,7 @@ def classify_records(
     forcing_periods
         ``(n,)`` forcing periods ``T = 2 pi / Omega`` (s).
     classify
-        :class:`wedgemc.settings.ClassifySettings` (``max_period``, ``periodicity_tol``).
+        :class:`wedgemc.contract.settings.ClassifySettings` (``max_period``, ``periodicity_tol``).
     kernels
         Namespace with the column constants of the kernel records (``ACC_*``, ``FLAG_*``),
         i.e. :mod:`wedgemc.engine.kernels`.

@@ -19,9 +19,9 @@ from wedgemc.classify import classify_instance, label_histogram
 from wedgemc.classify.batch import classify_records
 from wedgemc.engine import layout
 from wedgemc.engine.runtime import ensure_taichi
-from wedgemc.ensemble import RESULT_COLUMNS
-from wedgemc.settings import ClassifySettings, IntegrateSettings
-from wedgemc.status import Status
+from wedgemc.simulation.ensemble import RESULT_COLUMNS
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
+from wedgemc.contract.status import Status
 
 #: Result columns produced per instance (besides the parameters and initial values).
 _RESULT_KEYS = RESULT_COLUMNS

@@ -18,7 +18,7 @@ import pandas as pd
 from wedgemc.model.coefficients import coefficient_table
 from wedgemc.model.params import PARAMETER_NAMES
 from wedgemc.model.segments import solve_segment
-from wedgemc.settings import IntegrateSettings
+from wedgemc.contract.settings import IntegrateSettings
 
 #: Dynamics in the order of their coefficient blocks: bolster, wedge, stick up, stick down.
 DYNAMICS = ("bolster", "wedge", "up", "down")

@@ -13,15 +13,15 @@ import numpy as np
 import pandas as pd
 
 from wedgemc.engine.ensemble import TaichiEngine, classify_row, window_mappings
-from wedgemc.ensemble import prepare_table
+from wedgemc.simulation.ensemble import prepare_table
 from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState
 from wedgemc.model.params import Parameters
 from wedgemc.model.segments import Segment
-from wedgemc.orbit import EVENT_COLUMNS, OrbitResult, dense_timeseries, resolve_periods
+from wedgemc.simulation.orbit import EVENT_COLUMNS, OrbitResult, dense_timeseries, resolve_periods
 from wedgemc.reference.records import Piece
-from wedgemc.settings import ClassifySettings, IntegrateSettings
-from wedgemc.status import EventKind, Mode
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
+from wedgemc.contract.status import EventKind, Mode
 
 #: Upper bound of the event record of one orbit (events of the whole record window).
 MAX_ORBIT_EVENTS = 2_000_000
@@ -30,7 +30,7 @@ MAX_ORBIT_EVENTS = 2_000_000
 def simulate_taichi(params: Parameters, initial: InitialState, periods: int | str | None,
                     integrate: IntegrateSettings, classify: ClassifySettings,
                     samples_per_period: int = 400) -> OrbitResult:
-    """The Taichi-engine twin of :func:`wedgemc.orbit.simulate` (same result object)."""
+    """The Taichi-engine twin of :func:`wedgemc.simulation.orbit.simulate` (same result object)."""
     row = {**params.as_dict(), "t0": initial.t0, "x1_0": initial.x1, "y1_0": initial.y1,
            "x2_0": initial.x2, "y2_0": initial.y2}
     prepared = prepare_table(pd.DataFrame([row]))
@@ -63,7 +63,7 @@ def simulate_taichi(params: Parameters, initial: InitialState, periods: int | st
 
 def events_frame(raw: np.ndarray, params: Parameters, initial: InitialState,
                  integrate: IntegrateSettings) -> pd.DataFrame:
-    """Kernel event records -> the events DataFrame of :mod:`wedgemc.orbit`."""
+    """Kernel event records -> the events DataFrame of :mod:`wedgemc.simulation.orbit`."""
     kinds = [EventKind(int(k)) for k in raw[:, 1]]
     t = raw[:, 0]
     # Phase from the time within the forcing period, as the kernel computes it.

@@ -53,7 +53,7 @@ def __getattr__(name: str):
     # The command functions pull in matplotlib (the branch figure): import them on demand,
     # so that `import wedgemc.orbits.flow` in a study worker stays light.
     if name in ("refine_orbit", "run_continue_command"):
-        from wedgemc.orbits import commands
+        from wedgemc.commands import continuation as commands
 
         return getattr(commands, name)
     raise AttributeError(f"module 'wedgemc.orbits' has no attribute {name!r}")

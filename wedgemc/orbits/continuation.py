@@ -43,7 +43,7 @@ from wedgemc.classify.words import structure_family
 from wedgemc.model.initial import InitialState
 from wedgemc.model.params import PARAMETER_NAMES, Parameters
 from wedgemc.orbits.periodic import SECTION_MARGIN, RefinedOrbit, recenter, refine_at, refine_simulated
-from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 
 __all__ = ["BRANCH_COLUMNS", "FOLD_TOL", "classify_multiplier", "classify_word_change", "continue_orbit"]
 
@@ -134,7 +134,7 @@ class _Walker:
     # -------------------------------------------------------------- seeding
     def seed(self, value: float, direction: str) -> RefinedOrbit | None:
         """Simulate and refine the attractor at ``value``; a new branch."""
-        from wedgemc.orbit import simulate
+        from wedgemc.simulation.orbit import simulate
 
         result = simulate(self.at(value), self.initial, engine="reference", integrate=self.integrate,
                           classify=self.classify)

@@ -35,8 +35,8 @@ from wedgemc.model.initial import InitialState
 from wedgemc.model.params import Parameters
 from wedgemc.reference.integrator import CLOSING_PERIODS, ReferenceIntegrator
 from wedgemc.reference.records import LABEL_PENDING, EventRecord
-from wedgemc.settings import IntegrateSettings
-from wedgemc.status import EventKind, Mode
+from wedgemc.contract.settings import IntegrateSettings
+from wedgemc.contract.status import EventKind, Mode
 
 __all__ = ["FlowResult", "FlowState", "Switch", "flow", "label_mode", "reduced_dimension"]
 

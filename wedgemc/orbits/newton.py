@@ -37,8 +37,8 @@ from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.params import Parameters
 from wedgemc.orbits.flow import FlowResult, FlowState, flow, label_mode
 from wedgemc.orbits.stability import finite_difference_jacobian, saltation_monodromy, state_scales
-from wedgemc.settings import IntegrateSettings
-from wedgemc.status import Mode
+from wedgemc.contract.settings import IntegrateSettings
+from wedgemc.contract.status import Mode
 
 __all__ = ["NewtonResult", "choose_section", "cyclic_equal", "guess_from_event", "newton_fixed_point"]
 

@@ -4,7 +4,7 @@
 and computes its multipliers from the saltation products (and, with ``check=True``,
 from finite differences as the independent check, :mod:`wedgemc.orbits.stability`).
 :func:`refine_simulated` starts from a simulated attractor (an
-:class:`~wedgemc.orbit.OrbitResult`): it picks a section away from the switching events,
+:class:`~wedgemc.simulation.orbit.OrbitResult`): it picks a section away from the switching events,
 brings the last simulated event onto it and refines there, requiring the word of the
 simulation (cyclically: the section only rotates it).
 """
@@ -25,8 +25,8 @@ from wedgemc.orbits.newton import NewtonResult, choose_section, cyclic_equal, gu
 from wedgemc.orbits.stability import (
     NonSmoothError, StabilityResult, eigenvalues, finite_difference_jacobian, match_eigenvalues,
 )
-from wedgemc.settings import IntegrateSettings
-from wedgemc.status import EventKind, Mode
+from wedgemc.contract.settings import IntegrateSettings
+from wedgemc.contract.status import EventKind, Mode
 
 __all__ = ["RefinedOrbit", "refine_at", "refine_simulated", "recenter"]
 
@@ -210,7 +210,7 @@ def recenter(orbit: RefinedOrbit, settings: IntegrateSettings | None = None, che
 
 
 def refine_simulated(result: Any, *, check: bool = True, tol: float | None = None) -> RefinedOrbit:
-    """Refine the periodic attractor of a simulated instance (:class:`~wedgemc.orbit.OrbitResult`).
+    """Refine the periodic attractor of a simulated instance (:class:`~wedgemc.simulation.orbit.OrbitResult`).
 
     The section is put in the middle of the longest event-free stretch of the last
     attractor period (:func:`~wedgemc.orbits.newton.choose_section`); the starting point is

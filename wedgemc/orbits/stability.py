@@ -59,8 +59,8 @@ from wedgemc.model.coefficients import Coefficients, Dynamics
 from wedgemc.model.params import Parameters
 from wedgemc.model.segments import Segment
 from wedgemc.orbits.flow import FlowResult, FlowState, flow, reduced_dimension
-from wedgemc.settings import IntegrateSettings
-from wedgemc.status import EventKind, Mode
+from wedgemc.contract.settings import IntegrateSettings
+from wedgemc.contract.status import EventKind, Mode
 
 __all__ = [
     "NonSmoothError",

@@ -31,8 +31,8 @@ from wedgemc.reference.records import LABEL_PENDING, EventRecord, MappingRecord,
 from wedgemc.reference.roots import (
     ROOT_RTOL, ROOT_XTOL, anchor_slope, first_downward_crossing, next_cosine_crossing,
 )
-from wedgemc.settings import IntegrateSettings
-from wedgemc.status import EventKind, Mode
+from wedgemc.contract.settings import IntegrateSettings
+from wedgemc.contract.status import EventKind, Mode
 
 #: Event functions must move this far (times the problem scale) past zero right after
 #: the event that anchored the segment; it only guards against round-off re-triggering.

@@ -25,7 +25,7 @@ from scipy import ndimage
 from wedgemc.atlas.aggregate import AtlasAxis
 from wedgemc.report.atlas_figures import INDUSTRY_THETA_DEG
 from wedgemc.report import style
-from wedgemc.status import Status
+from wedgemc.contract.status import Status
 
 __all__ = ["design_window", "plot_structure_shares", "status_table", "structure_regions", "structure_shares",
            "format_range", "MAX_REGIONS"]

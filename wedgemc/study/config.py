@@ -38,7 +38,7 @@ from typing import Any
 from wedgemc.errors import ConfigError, unknown_key_error
 from wedgemc.model.initial import InitialState, contact_tolerance, static_equilibrium
 from wedgemc.model.params import PRESETS, Parameters
-from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 from wedgemc.study.config_sections import (
     DEFAULT_INSTANCES, SENSITIVITY_SAMPLERS, AtlasSection, ExecutionSection, OutputSection,
     ReportSection, SensitivitySection, StudySection,

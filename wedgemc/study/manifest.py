@@ -28,7 +28,7 @@ from wedgemc.atlas.shards import (
     INSTANCES_DIR, atomic_write_text, list_shards, read_shard_identity, shard_path, stray_temporary_files,
 )
 from wedgemc.errors import ConfigError
-from wedgemc.status import Status
+from wedgemc.contract.status import Status
 from wedgemc.study.config import StudyConfig
 
 MANIFEST_NAME = "manifest.json"

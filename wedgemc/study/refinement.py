@@ -13,9 +13,9 @@ import math
 
 import pandas as pd
 
-from wedgemc.ensemble import INITIAL_COLUMNS, iter_parameters
+from wedgemc.simulation.ensemble import INITIAL_COLUMNS, iter_parameters
 from wedgemc.model.initial import InitialState
-from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 
 REFINE_COLUMNS = ("refined", "residual", "newton_iterations", "eig_abs_max", "eig_re", "eig_im", "stable")
 
@@ -23,7 +23,7 @@ REFINE_COLUMNS = ("refined", "residual", "newton_iterations", "eig_abs_max", "ei
 def add_refinement_columns(table: pd.DataFrame, integrate: IntegrateSettings,
                            classify: ClassifySettings) -> pd.DataFrame:
     """``table`` (instance columns) with the refinement columns appended."""
-    from wedgemc.orbits.commands import instance_columns, refine_instance
+    from wedgemc.commands.continuation import instance_columns, refine_instance
 
     rows = []
     initial_values = table[list(INITIAL_COLUMNS)].to_numpy(float)

@@ -10,7 +10,7 @@ The pipeline of ARCHITECTURE.md, made safe to run for hours:
    sampled, integrated, classified and written atomically as
    ``instances/part-NNNNN.parquet`` (:func:`compute_shard`), then recorded in
    ``manifest.json`` — locally one after the other, or as Dask tasks
-   (:mod:`wedgemc.distributed`).
+   (:mod:`wedgemc.execution.dask_backend`).
 4. A shard that raises is reported with its instance range; ``execution.on_shard_error``
    decides: ``"stop"`` ends the study (:class:`StudyError`, exit 1, finished shards
    kept), ``"continue"`` records the failure and goes on (``--resume`` retries it).
@@ -163,7 +163,7 @@ def compute_shard(config: StudyConfig, folder: Path, shard: ShardRange, *, engin
 
     Returns the manifest record of the shard; the file is on disk (atomically) when it returns.
     """
-    from wedgemc.ensemble import integrate_ensemble
+    from wedgemc.simulation.ensemble import integrate_ensemble
     from wedgemc.study import switching
 
     started = time.perf_counter()
@@ -275,7 +275,7 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
     try:
         with bar:
             if config.execution.backend == "dask":
-                from wedgemc.distributed import run_shards_dask
+                from wedgemc.execution.dask_backend import run_shards_dask
 
                 run_shards_dask(config, folder, pending, engine=engine, sha256=manifest.config_sha256,
                                 on_result=lambda r: (record(r), bar.update(r.rows)), on_failure=fail,

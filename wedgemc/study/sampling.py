@@ -35,7 +35,7 @@ config promises, done exactly) and ``choice`` (equal weight per listed value).
 Initial values come from ``[vary]``, else from ``[initial]``, else from each instance's
 static equilibrium (MODEL.md §9, vectorised here, bit-identical to
 :func:`wedgemc.model.initial.static_equilibrium`). Sampled states are validated like any
-instance table (:func:`wedgemc.ensemble.prepare_table`); a bad row, e.g. a penetrating
+instance table (:func:`wedgemc.simulation.ensemble.prepare_table`); a bad row, e.g. a penetrating
 state ``z = x1 - x2 < 0``, is a :class:`~wedgemc.errors.ConfigError` naming the instance.
 """
 
@@ -51,7 +51,7 @@ import numpy as np
 import pandas as pd
 from scipy.special import ndtr, ndtri
 
-from wedgemc.ensemble import INITIAL_COLUMNS, prepare_table
+from wedgemc.simulation.ensemble import INITIAL_COLUMNS, prepare_table
 from wedgemc.errors import ConfigError
 from wedgemc.model.initial import CONTACT_TOL
 from wedgemc.model.params import PARAMETER_NAMES
@@ -85,7 +85,7 @@ def study_size(config: StudyConfig) -> int:
 
 
 def sample_instances(config: StudyConfig, start: int, stop: int) -> pd.DataFrame:
-    """Instances ``start .. stop-1`` of a study, ready for :func:`~wedgemc.ensemble.integrate_ensemble`.
+    """Instances ``start .. stop-1`` of a study, ready for :func:`~wedgemc.simulation.ensemble.integrate_ensemble`.
 
     Parameters
     ----------

@@ -33,8 +33,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from wedgemc.atlas.shards import atomic_write, shard_name, shard_path, stray_temporary_files
-from wedgemc.ensemble import INITIAL_COLUMNS, assemble_instance_table, iter_parameters, prepare_table
-from wedgemc.status import EventKind
+from wedgemc.simulation.ensemble import INITIAL_COLUMNS, assemble_instance_table, iter_parameters, prepare_table
+from wedgemc.contract.status import EventKind
 
 SWITCHING_DIR = "switching"
 #: Key of the shard identity in the Parquet key-value metadata.
@@ -101,7 +101,7 @@ def integrate_with_switching(samples: pd.DataFrame, config: Any, engine: str,
     Returns
     -------
     table : pandas.DataFrame
-        The instance table, as :func:`wedgemc.ensemble.integrate_ensemble` returns it.
+        The instance table, as :func:`wedgemc.simulation.ensemble.integrate_ensemble` returns it.
     events : pandas.DataFrame
         :data:`SWITCHING_COLUMNS`, instance by instance, time ordered.
     truncated : int
@@ -164,9 +164,9 @@ def _kernel_events(raw: np.ndarray, counts: np.ndarray, batch: pd.DataFrame, tra
 
 
 def _run_reference(prepared: pd.DataFrame, config: Any, progress: Callable[[int], None] | None):
-    from wedgemc.ensemble import RESULT_COLUMNS
+    from wedgemc.simulation.ensemble import RESULT_COLUMNS
     from wedgemc.model.initial import InitialState
-    from wedgemc.orbit import simulate
+    from wedgemc.simulation.orbit import simulate
 
     integrate = config.integrate
     results: dict[str, list] = {name: [] for name in RESULT_COLUMNS}

@@ -7,15 +7,15 @@ import time
 import numpy as np
 import pytest
 
-from wedgemc.bench import WORKLOADS, parse_periods, parse_sizes, run_benchmark, run_million, workload_table
-from wedgemc.bench_report import format_report, json_line
-from wedgemc.bench_scipy import simulate_scipy
+from wedgemc.bench.suite import WORKLOADS, parse_periods, parse_sizes, run_benchmark, run_million, workload_table
+from wedgemc.bench.report import format_report, json_line
+from wedgemc.bench.solve_ivp_loop import simulate_scipy
 from wedgemc.cli import main
-from wedgemc.ensemble import iter_parameters, prepare_table
+from wedgemc.simulation.ensemble import iter_parameters, prepare_table
 from wedgemc.errors import ConfigError
 from wedgemc.model.initial import InitialState
-from wedgemc.orbit import simulate
-from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.simulation.orbit import simulate
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 
 SIZE_FIELDS = {"n", "kernel_s", "kernel_cpu_use", "classify_s", "roofline_s", "kernel_rate", "engine_rate", "roofline_rate",
                "engine_vs_roofline", "ns_per_step", "roofline_ns_per_step", "ns_per_event", "statuses"}

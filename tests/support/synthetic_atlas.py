@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from wedgemc.atlas.shards import shard_path, write_shard
-from wedgemc.ensemble import INSTANCE_TABLE_COLUMNS
+from wedgemc.simulation.ensemble import INSTANCE_TABLE_COLUMNS
 
 STATUSES = np.array(["periodic", "aperiodic", "no_motion", "diverged", "unconverged"], dtype=object)
 FAMILIES = np.array(["P_{5}", "P_{65^n 430}", "P_{210}", "P_{5^3}", "P_{2010}"], dtype=object)

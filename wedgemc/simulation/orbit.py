@@ -23,8 +23,8 @@ from wedgemc.model.initial import InitialState, static_equilibrium
 from wedgemc.model.params import Parameters
 from wedgemc.reference.integrator import integrate_reference
 from wedgemc.reference.records import ReferenceRun
-from wedgemc.settings import ClassifySettings, IntegrateSettings, coerce_settings
-from wedgemc.status import EventKind, Mode
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings, coerce_settings
+from wedgemc.contract.status import EventKind, Mode
 
 #: Columns of ``events.parquet`` (INTERFACE.md ``wedgemc orbit``).
 EVENT_COLUMNS = ("t", "phase", "event", "code", "label", "x1", "y1", "x2", "y2", "N", "y1_pre", "y2_pre")

@@ -18,7 +18,7 @@ import pandas as pd
 from wedgemc.errors import ConfigError
 from wedgemc.model.initial import INITIAL_MODES, InitialState, contact_tolerance, static_equilibrium
 from wedgemc.model.params import PARAMETER_NAMES, PRESETS, Parameters
-from wedgemc.settings import ClassifySettings, IntegrateSettings, coerce_settings
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings, coerce_settings
 
 #: Initial-value columns of the input and output tables.
 INITIAL_COLUMNS: tuple[str, ...] = ("t0", "x1_0", "y1_0", "x2_0", "y2_0")
@@ -194,7 +194,7 @@ def assemble_instance_table(prepared: pd.DataFrame, results: Mapping[str, Any]) 
 
 def _run_reference(prepared: pd.DataFrame, integrate: IntegrateSettings, classify: ClassifySettings,
                    progress: ProgressCallback | None, initial_mode: str = "auto") -> dict[str, list]:
-    from wedgemc.orbit import simulate
+    from wedgemc.simulation.orbit import simulate
 
     results: dict[str, list] = {name: [] for name in RESULT_COLUMNS}
     initial_values = prepared[list(INITIAL_COLUMNS)].to_numpy(float)

@@ -9,9 +9,9 @@ import pandas as pd
 
 from wedgemc.model.initial import InitialState
 from wedgemc.model.params import PARAMETER_NAMES, Parameters
-from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+SHARED = Path(__file__).resolve().parents[2].parent / "shared"
 DATA = SHARED / "data"
 
 

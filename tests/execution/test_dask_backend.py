@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("dask.distributed")
 
-from tests.study.kit import ENGINE, instance_table, make_config, study_data, write_config  # noqa: E402
+from tests.support.study_kit import ENGINE, instance_table, make_config, study_data, write_config  # noqa: E402
 from wedgemc.cli import main  # noqa: E402
 from wedgemc.study import runner  # noqa: E402
 from wedgemc.study.manifest import MANIFEST_NAME  # noqa: E402

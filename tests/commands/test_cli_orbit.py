@@ -10,7 +10,7 @@ import pytest
 
 from wedgemc.cli import main
 
-STUDIES = Path(__file__).resolve().parents[1] / "studies"
+STUDIES = Path(__file__).resolve().parents[2] / "studies"
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:

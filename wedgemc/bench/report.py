@@ -1,4 +1,4 @@
-"""Targets, the printed table and the JSON line of ``wedgemc bench`` (see :mod:`wedgemc.bench`)."""
+"""Targets, the printed table and the JSON line of ``wedgemc bench`` (see :mod:`wedgemc.bench.suite`)."""
 
 from __future__ import annotations
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from wedgemc.orbit import OrbitResult, simulate
+from wedgemc.simulation.orbit import OrbitResult, simulate
 
 
 def default_engine() -> str:
@@ -43,7 +43,7 @@ def run_orbit_command(config_path: Path, *, periods: int | None = None, engine: 
     result = simulate(config.params, config.initial, periods="auto" if periods is None else periods,
                       engine=engine, integrate=config.integrate, classify=config.classify)
     if refine or config.classify.refine:
-        from wedgemc.orbits.commands import refine_orbit
+        from wedgemc.commands.continuation import refine_orbit
 
         result.extra.update(refine_orbit(result))
     folder = Path(output) if output is not None else Path("runs") / f"orbit-{config.study.name}"

@@ -48,7 +48,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from wedgemc.atlas.shards import atomic_write, read_instances
-from wedgemc.ensemble import INITIAL_COLUMNS
+from wedgemc.simulation.ensemble import INITIAL_COLUMNS
 from wedgemc.model.params import PARAMETER_NAMES
 from wedgemc.study.config import StudyConfig
 from wedgemc.study.config_vary import VarySpec

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tests.report import kit
+from tests.support import report_kit as kit
 from wedgemc.sensitivity import (
     INDEX_COLUMNS, analyse_indices, read_sensitivity, regional_sensitivity,
 )

@@ -30,7 +30,7 @@ import pandas as pd
 from wedgemc.errors import ConfigError
 from wedgemc.model.params import PARAMETER_NAMES
 from wedgemc.orbits.continuation import continue_orbit
-from wedgemc.orbits.figures import write_branch_figure
+from wedgemc.report.branch_figures import write_branch_figure
 from wedgemc.orbits.periodic import RefinedOrbit, refine_simulated
 
 __all__ = ["REFINE_FIELDS", "continuation_json", "format_continuation", "format_refinement", "instance_columns",
@@ -79,7 +79,7 @@ def refine_orbit(result: Any, *, check: bool = True) -> dict[str, Any]:
     Parameters
     ----------
     result
-        The :class:`~wedgemc.orbit.OrbitResult` of :func:`wedgemc.simulate` (either engine).
+        The :class:`~wedgemc.simulation.orbit.OrbitResult` of :func:`wedgemc.simulate` (either engine).
     check
         Also compute the multipliers by finite differences (a few ms to a second) and
         report their distance to the saltation ones as ``eigenvalue_check``.
@@ -104,7 +104,7 @@ def refine_instance(params: Any, initial: Any = None, integrate: Any = None, cla
     and returns :func:`refine_orbit` of it; :func:`instance_columns` turns the result into
     instance-table columns.
     """
-    from wedgemc.orbit import simulate
+    from wedgemc.simulation.orbit import simulate
 
     return refine_orbit(simulate(params, initial, engine="reference", integrate=integrate, classify=classify),
                         check=check)

@@ -30,7 +30,7 @@ from scipy.integrate import solve_ivp
 from wedgemc.classify import classify_instance
 from wedgemc.model.initial import InitialState, contact_tolerance
 from wedgemc.model.params import Parameters
-from wedgemc.settings import ClassifySettings, IntegrateSettings
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 
 FREE, STICK, STUCK = 0, 1, 2
 PENDING = -1

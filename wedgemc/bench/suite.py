@@ -6,11 +6,11 @@ theta = 0.654 (always in contact), (d) a random mix over the cross-check ranges.
 instance starts a little off its static equilibrium (seeded), so no two are identical.
 For each workload and size N the engine's kernel and classification are timed
 separately; beside them, on the same instances, the reference integrator and the scipy
-loop (:mod:`wedgemc.bench_scipy`, small subsets: they are slow) and the roofline kernel
+loop (:mod:`wedgemc.bench.solve_ivp_loop`, small subsets: they are slow) and the roofline kernel
 (:mod:`wedgemc.engine.roofline`, same N, same detection steps). The cost of an event is
 estimated as the engine's time over the roofline divided by the number of events, which
 a counting run of the kernel (the whole run as its record window) reports exactly.
-A 1e6-instance run of workload (a) through :func:`wedgemc.ensemble.integrate_ensemble`
+A 1e6-instance run of workload (a) through :func:`wedgemc.simulation.ensemble.integrate_ensemble`
 in batches runs in a child process, so its peak RSS is its own.
 """
 
@@ -144,7 +144,7 @@ def same_classification(a: dict, b: dict) -> tuple[bool, bool]:
 
 
 def _rows(prepared: pd.DataFrame):
-    from wedgemc.ensemble import iter_parameters
+    from wedgemc.simulation.ensemble import iter_parameters
     from wedgemc.model.initial import InitialState
 
     values = prepared[["t0", "x1_0", "y1_0", "x2_0", "y2_0"]].to_numpy(float)
@@ -155,8 +155,8 @@ def _rows(prepared: pd.DataFrame):
 def time_baseline(which: str, prepared: pd.DataFrame, integrate, classify,
                   engine_rows: Sequence[dict]) -> dict[str, Any]:
     """Time the reference integrator or the scipy loop on ``prepared`` and compare classes."""
-    from wedgemc.bench_scipy import simulate_scipy
-    from wedgemc.orbit import simulate
+    from wedgemc.bench.solve_ivp_loop import simulate_scipy
+    from wedgemc.simulation.orbit import simulate
 
     summaries, start = [], time.perf_counter()
     for params, initial in _rows(prepared):
@@ -202,8 +202,8 @@ def run_workload(key: str, sizes: Sequence[int], integrate, classify, arch: str,
     from wedgemc.engine import layout
     from wedgemc.engine.ensemble import TaichiEngine
     from wedgemc.engine.roofline import closed_form_rate, roofline_rate
-    from wedgemc.ensemble import prepare_table
-    from wedgemc.settings import IntegrateSettings
+    from wedgemc.simulation.ensemble import prepare_table
+    from wedgemc.contract.settings import IntegrateSettings
 
     say = progress or (lambda message: None)
     periods = integrate.transient_periods + integrate.record_periods
@@ -282,7 +282,7 @@ def run_million(n: int, integrate, classify, arch: str, batch_size: int = MILLIO
     """Workload (a) with ``n`` instances through ``integrate_ensemble`` in a child process."""
     spec = {"n": n, "integrate": integrate.as_dict(), "classify": classify.as_dict(), "arch": arch,
             "batch_size": batch_size, "seed": seed}
-    done = subprocess.run([sys.executable, "-m", "wedgemc.bench", json.dumps(spec)], stdout=subprocess.PIPE,
+    done = subprocess.run([sys.executable, "-m", "wedgemc.bench.suite", json.dumps(spec)], stdout=subprocess.PIPE,
                           text=True, check=False)
     lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
     if done.returncode != 0 or not lines:
@@ -291,8 +291,8 @@ def run_million(n: int, integrate, classify, arch: str, batch_size: int = MILLIO
 
 
 def _million_child(spec: dict[str, Any]) -> dict[str, Any]:
-    from wedgemc.ensemble import integrate_ensemble
-    from wedgemc.settings import ClassifySettings, IntegrateSettings
+    from wedgemc.simulation.ensemble import integrate_ensemble
+    from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 
     integrate, classify = IntegrateSettings(**spec["integrate"]), ClassifySettings(**spec["classify"])
     table = workload_table("a", int(spec["n"]), spec["seed"])
@@ -345,9 +345,9 @@ def run_benchmark(arch: str = "cpu", sizes: Sequence[int] = DEFAULT_SIZES, perio
         ``machine``, ``settings``, ``workloads`` (per key: per-size figures, baselines,
         ratios, costs), ``million``, ``peak_rss_bytes``, ``targets`` and ``seconds``.
     """
-    from wedgemc.bench_report import evaluate_targets
+    from wedgemc.bench.report import evaluate_targets
     from wedgemc.engine.runtime import ensure_taichi
-    from wedgemc.settings import ClassifySettings, IntegrateSettings
+    from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 
     if quick:
         sizes = QUICK_SIZES if tuple(sizes) == DEFAULT_SIZES else sizes

@@ -1,0 +1,1 @@
+"""``wedgemc bench``: the benchmark suite, its report and the solve_ivp baseline."""

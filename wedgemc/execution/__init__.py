@@ -1,0 +1,1 @@
+"""Execution backends of ``wedgemc study``: where shards run (the Dask backend, imported lazily)."""
