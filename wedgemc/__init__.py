@@ -13,20 +13,21 @@ Importing wedgemc does not start Taichi (and never needs CUDA); the first Taichi
 call does.
 """
 
-__version__ = "0.1.0"  # first: submodules read it while the package initialises
+from wedgemc.contract.version import __version__
 
 from wedgemc.simulation.ensemble import INSTANCE_TABLE_COLUMNS, integrate_ensemble
 from wedgemc.errors import ConfigError, WedgemcError
 from wedgemc.model.initial import InitialState, static_equilibrium
 from wedgemc.model.params import PARAMETER_NAMES, PRESETS, Parameters
-from wedgemc.simulation.orbit import OrbitResult, simulate
+from wedgemc.simulation.api import simulate
+from wedgemc.simulation.orbit import OrbitResult
 from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 from wedgemc.study.config import StudyConfig, load_config
 
 __all__ = [
     "INSTANCE_TABLE_COLUMNS", "PARAMETER_NAMES", "PRESETS", "ClassifySettings", "ConfigError",
     "InitialState", "IntegrateSettings", "OrbitResult", "Parameters", "StudyConfig", "WedgemcError",
-    "integrate_ensemble", "load_config", "simulate", "static_equilibrium",
+    "integrate_ensemble", "load_config", "run_study", "simulate", "static_equilibrium",
 ]
 
 

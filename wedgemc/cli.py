@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from wedgemc import __version__
+from wedgemc.contract.version import __version__
 from wedgemc.errors import ConfigError, WedgemcError
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2

@@ -14,7 +14,7 @@ from wedgemc.cli import main
 from wedgemc.simulation.ensemble import iter_parameters, prepare_table
 from wedgemc.errors import ConfigError
 from wedgemc.model.initial import InitialState
-from wedgemc.simulation.orbit import simulate
+from wedgemc.simulation.api import simulate
 from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 
 SIZE_FIELDS = {"n", "kernel_s", "kernel_cpu_use", "classify_s", "roofline_s", "kernel_rate", "engine_rate", "roofline_rate",

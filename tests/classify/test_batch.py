@@ -1,7 +1,6 @@
 """The vectorised batch classifier equals the per-row one (``classify_row``) exactly."""
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -10,14 +9,12 @@ from tests.support.crosscheck import random_instances
 from tests.engine.test_engine_golden import case_table
 from tests.support.golden import load_cases
 from wedgemc.classify.batch import BATCH_COLUMNS, classify_records
-from wedgemc.engine.ensemble import BatchRecords, TaichiEngine, classify_row
+from wedgemc.classify.records import classify_row
+from wedgemc.engine.ensemble import BatchRecords, TaichiEngine
+from wedgemc.simulation.engines import TaichiEnsembleEngine
 from wedgemc.simulation.ensemble import prepare_table
 from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 
-# The kernel's record columns, without importing Taichi for the synthetic cases.
-KERNELS = SimpleNamespace(FLAG_DIVERGED=0, FLAG_OVERFLOW=1, FLAG_WINDOW_LABEL=2, FLAG_MAPPINGS=3, FLAG_EVENTS=4,
-                          FLAG_EVENTS_LOST=5, ACC_STUCK=0, ACC_STICK=1, ACC_IMPACTS=2, ACC_WORK_UP=3,
-                          ACC_WORK_DOWN=4)
 
 
 def same_value(a, b) -> bool:
@@ -29,14 +26,14 @@ def same_value(a, b) -> bool:
     return a == b
 
 
-def assert_batch_equals_rows(records, record_periods, periods, classify, kernels) -> list[str]:
+def assert_batch_equals_rows(records, record_periods, periods, classify) -> list[str]:
     """Compare every column of every row; returns the statuses seen."""
-    batch = classify_records(records, record_periods, periods, classify, kernels)
+    batch = classify_records(records, record_periods, periods, classify)
     assert set(batch) == set(BATCH_COLUMNS)
     statuses = []
     for row in range(records.n):
         expected = classify_row(records, row, record_periods, records.mappings.shape[1], float(periods[row]),
-                                classify, kernels)
+                                classify)
         for key in BATCH_COLUMNS:
             assert same_value(batch[key][row], expected[key]), (row, key, batch[key][row], expected[key])
         statuses.append(expected["status"])
@@ -47,14 +44,14 @@ def engine_records(table, integrate, classify):
     prepared = prepare_table(table)
     engine = TaichiEngine(integrate, classify, batch_size=len(prepared))
     records = engine.run_batch(prepared)
-    return records, 2.0 * np.pi / prepared["Omega"].to_numpy(float), engine.kernels
+    return records, 2.0 * np.pi / prepared["Omega"].to_numpy(float)
 
 
 def test_golden_cases():
     cases = load_cases()
     integrate, classify = cases[0].integrate, cases[0].classify
-    records, periods, kernels = engine_records(case_table(cases), integrate, classify)
-    statuses = assert_batch_equals_rows(records, integrate.record_periods, periods, classify, kernels)
+    records, periods = engine_records(case_table(cases), integrate, classify)
+    statuses = assert_batch_equals_rows(records, integrate.record_periods, periods, classify)
     assert "periodic" in statuses
 
 
@@ -62,8 +59,8 @@ def test_golden_cases():
 def test_random_instances(seed):
     integrate, classify = IntegrateSettings(transient_periods=30, record_periods=16), ClassifySettings()
     table = random_instances(200, seed).drop(columns=["set"])
-    records, periods, kernels = engine_records(table, integrate, classify)
-    statuses = set(assert_batch_equals_rows(records, integrate.record_periods, periods, classify, kernels))
+    records, periods = engine_records(table, integrate, classify)
+    statuses = set(assert_batch_equals_rows(records, integrate.record_periods, periods, classify))
     assert {"periodic", "aperiodic", "unconverged"} <= statuses, statuses
 
 
@@ -72,11 +69,10 @@ def test_classify_batch_uses_the_batch_path():
     prepared = prepare_table(random_instances(40, 3).drop(columns=["set"]))
     engine = TaichiEngine(integrate, classify, batch_size=len(prepared))
     records = engine.run_batch(prepared)
-    columns = engine.classify_batch(records, prepared)
+    columns = TaichiEnsembleEngine(integrate, classify).classify_batch(records, prepared)
     periods = 2.0 * np.pi / prepared["Omega"].to_numpy(float)
     for row in range(records.n):
-        expected = classify_row(records, row, 16, records.mappings.shape[1], float(periods[row]), classify,
-                                engine.kernels)
+        expected = classify_row(records, row, 16, records.mappings.shape[1], float(periods[row]), classify)
         for key in columns:
             if key != "self_locking":
                 assert same_value(columns[key][row], expected[key]), (row, key)
@@ -173,7 +169,7 @@ def test_synthetic_records(seed):
     R = 12
     records = synthetic_records(seed, R)
     periods = np.random.default_rng(seed).uniform(0.2, 20.0, records.n)
-    statuses = set(assert_batch_equals_rows(records, R, periods, ClassifySettings(max_period=6), KERNELS))
+    statuses = set(assert_batch_equals_rows(records, R, periods, ClassifySettings(max_period=6)))
     assert {"periodic", "aperiodic", "unconverged", "diverged", "no_motion"} <= statuses, statuses
 
 
@@ -184,12 +180,12 @@ def test_synthetic_records_in_small_chunks(monkeypatch):
     monkeypatch.setattr(batch, "_CHUNK_ROWS", 5)
     records = synthetic_records(4)
     periods = np.full(records.n, 1.5)
-    assert_batch_equals_rows(records, 12, periods, ClassifySettings(max_period=6), KERNELS)
+    assert_batch_equals_rows(records, 12, periods, ClassifySettings(max_period=6))
 
 
 def test_empty_batch():
     records = synthetic_records(0)
     empty = BatchRecords(n=0, **{k: getattr(records, k)[:0] for k in (
         "strobe_mode", "strobe_state", "accumulators", "extremes", "flags", "mappings", "histogram", "events")})
-    out = classify_records(empty, 12, np.zeros(0), ClassifySettings(), KERNELS)
+    out = classify_records(empty, 12, np.zeros(0), ClassifySettings())
     assert all(len(v) == 0 for v in out.values())

@@ -18,9 +18,11 @@ import pandas as pd
 import pytest
 
 from tests.support.crosscheck import random_instances, reference_orbit
-from wedgemc.engine.ensemble import TaichiEngine, classify_row
+from wedgemc.classify.records import classify_row
+from wedgemc.contract.records import KernelFlag
+from wedgemc.engine.ensemble import TaichiEngine
 from wedgemc.simulation.ensemble import prepare_table
-from wedgemc.engine.single import events_frame
+from wedgemc.simulation.taichi_orbit import events_frame
 from wedgemc.model.initial import static_equilibrium
 from wedgemc.model.params import Parameters
 from wedgemc.reference.integrator import integrate_reference
@@ -47,13 +49,13 @@ def both_engines():
         params = Parameters(**{name: row[name] for name in ("m1", "m2", "r1", "r2", "k1", "k2", "A0", "B0",
                                                            "mu", "theta", "e", "Omega", "g")})
         summary = classify_row(records, k, integrate.record_periods, records.mappings.shape[1], params.period,
-                               classify, engine.kernels)
-        count = min(int(records.flags[k, engine.kernels.FLAG_EVENTS]), 4096)
+                               classify)
+        count = min(int(records.flags[k, KernelFlag.EVENTS]), 4096)
         events = events_frame(records.events[k, :count], params, static_equilibrium(params), integrate)
         span = max(int(summary["period"]), 1)
         t_end = prepared["t0"].iloc[k] + (integrate.transient_periods + integrate.record_periods) * params.period
         last = events[events["t"] >= t_end - span * params.period - 1e-12 * t_end]
-        complete = not records.flags[k, engine.kernels.FLAG_EVENTS_LOST]
+        complete = not records.flags[k, KernelFlag.EVENTS_LOST]
         kernel.append((summary, last["t"].tolist(), last["label"].tolist(), complete))
     return table, reference, kernel
 

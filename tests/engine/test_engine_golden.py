@@ -7,7 +7,7 @@ import pytest
 from tests.support.golden import assert_matches_golden, load_cases
 from wedgemc.engine.layout import INDEX, pack_instances
 from wedgemc.simulation.ensemble import integrate_ensemble, prepare_table
-from wedgemc.simulation.orbit import simulate
+from wedgemc.simulation.api import simulate
 from wedgemc.contract.settings import IntegrateSettings
 
 CASES = load_cases()

@@ -10,7 +10,7 @@ from matplotlib.image import imread
 from tests.orbits.conftest import CASES
 from wedgemc.errors import ConfigError
 from wedgemc.model.params import Parameters
-from wedgemc.simulation.orbit import simulate
+from wedgemc.simulation.api import simulate
 from wedgemc.commands.continuation import continuation_json, format_continuation, run_continue_command
 from wedgemc.orbits.continuation import BRANCH_COLUMNS, classify_multiplier, classify_word_change, continue_orbit
 from wedgemc.report.branch_figures import write_branch_figure

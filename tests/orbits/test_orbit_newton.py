@@ -7,7 +7,7 @@ import pytest
 
 from tests.orbits.conftest import CASES, PERIODIC
 from wedgemc.model.params import Parameters
-from wedgemc.simulation.orbit import simulate
+from wedgemc.simulation.api import simulate
 from wedgemc.commands.continuation import REFINE_FIELDS, format_refinement, refine_orbit
 from wedgemc.orbits.flow import FlowState
 from wedgemc.orbits.newton import choose_section, cyclic_equal, newton_fixed_point

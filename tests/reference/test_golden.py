@@ -3,7 +3,7 @@
 import pytest
 
 from tests.support.golden import assert_matches_golden, load_cases
-from wedgemc.simulation.orbit import simulate
+from wedgemc.simulation.api import simulate
 
 CASES = load_cases()
 

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState, static_equilibrium
 from wedgemc.model.params import Parameters
-from wedgemc.simulation.orbit import simulate
+from wedgemc.simulation.api import simulate
 from wedgemc.reference import integrator as integrator_module
 from wedgemc.reference.integrator import integrate_reference
 from wedgemc.contract.settings import IntegrateSettings

@@ -10,9 +10,10 @@ import pandas as pd
 import pytest
 
 from tests.support import report_kit as kit
+from wedgemc.simulation.ensemble import integrate_ensemble
 from wedgemc.study.sampling import sample_instances
 from wedgemc.study.switching import (
-    SWITCHING_COLUMNS, integrate_with_switching, read_switching, read_switching_identity, switching_path,
+    SWITCHING_COLUMNS, read_switching, read_switching_identity, switching_path,
 )
 from wedgemc.study.config import parse_config
 
@@ -75,8 +76,10 @@ def test_resume_recomputes_a_shard_whose_switching_file_is_missing_or_foreign(st
 def test_taichi_and_reference_engines_record_the_same_switching_points():
     config = parse_config({**DATA, "study": {**DATA["study"], "instances": 2}})
     samples = sample_instances(config, 0, 2)
-    table_t, events_t, _ = integrate_with_switching(samples, config, "taichi")
-    table_r, events_r, _ = integrate_with_switching(samples, config, "reference")
+    table_t, events_t, _ = integrate_ensemble(samples, config.integrate, config.classify, engine="taichi",
+                                              record_events=True)
+    table_r, events_r, _ = integrate_ensemble(samples, config.integrate, config.classify, engine="reference",
+                                              record_events=True)
     assert table_t["structure"].tolist() == table_r["structure"].tolist()
     assert events_t[["instance_id", "event", "label", "period"]].equals(events_r[["instance_id", "event", "label",
                                                                                  "period"]])

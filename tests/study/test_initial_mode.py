@@ -6,7 +6,7 @@ import pytest
 from wedgemc.atlas.shards import read_instances
 from wedgemc.model.initial import InitialState
 from wedgemc.model.params import Parameters
-from wedgemc.simulation.orbit import simulate
+from wedgemc.simulation.api import simulate
 from wedgemc.study.config import parse_config
 from wedgemc.study.runner import run_study
 

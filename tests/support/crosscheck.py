@@ -37,7 +37,7 @@ def reference_orbit(args: tuple[dict, dict]) -> tuple[dict, list[float], list[in
     """Reference summary and last-period event times/labels of one instance (for a process pool)."""
     from wedgemc.model.initial import static_equilibrium
     from wedgemc.model.params import Parameters
-    from wedgemc.simulation.orbit import simulate
+    from wedgemc.simulation.api import simulate
 
     row, integrate = args
     params = Parameters(**{name: row[name] for name in PARAMETER_NAMES})

@@ -156,7 +156,7 @@ def time_baseline(which: str, prepared: pd.DataFrame, integrate, classify,
                   engine_rows: Sequence[dict]) -> dict[str, Any]:
     """Time the reference integrator or the scipy loop on ``prepared`` and compare classes."""
     from wedgemc.bench.solve_ivp_loop import simulate_scipy
-    from wedgemc.simulation.orbit import simulate
+    from wedgemc.simulation.api import simulate
 
     summaries, start = [], time.perf_counter()
     for params, initial in _rows(prepared):
@@ -178,6 +178,10 @@ def _engine_pass(engine, prepared: pd.DataFrame,
     """Kernel seconds (wall and CPU), classification seconds, result columns, window events per row."""
     import taichi as ti
 
+    from wedgemc.contract.records import KernelFlag
+    from wedgemc.simulation.engines import TaichiEnsembleEngine
+
+    classifier = TaichiEnsembleEngine(engine.integrate, engine.classify)
     kernel = kernel_cpu = classified = 0.0
     columns: dict[str, list] = {}
     events = []
@@ -188,9 +192,9 @@ def _engine_pass(engine, prepared: pd.DataFrame,
         ti.sync()
         t1 = time.perf_counter()
         kernel_cpu += time.process_time() - cpu0
-        events.append(records.flags[:, engine.kernels.FLAG_EVENTS].astype(np.int64))
+        events.append(records.flags[:, KernelFlag.EVENTS].astype(np.int64))
         if classify_rows:
-            for name, values in engine.classify_batch(records, batch).items():
+            for name, values in classifier.classify_batch(records, batch).items():
                 columns.setdefault(name, []).extend(values)
         kernel, classified = kernel + (t1 - t0), classified + (time.perf_counter() - t1)
     return kernel, kernel_cpu, classified, columns, np.concatenate(events)

@@ -27,6 +27,7 @@ from wedgemc.classify.attractors import (
     _ABSOLUTE_FLOOR, _RELATIVE_FLOOR, INSTANCE_COLUMNS, NO_MOTION_STRUCTURE, STUCK_LABEL,
 )
 from wedgemc.classify.words import canonical_structure, label_histogram, structure_family
+from wedgemc.contract.records import PACK_BASE, Accumulator, Extreme, KernelFlag
 from wedgemc.contract.status import Mode, Status
 
 __all__ = ["BATCH_COLUMNS", "classify_records"]
@@ -54,7 +55,7 @@ def _scales(state: np.ndarray, extremes: np.ndarray, forcing_periods: np.ndarray
     """
     ptp = state.max(axis=1) - state.min(axis=1)
     peak = np.abs(state).max(axis=1)
-    x1_range = extremes[:, 1] - extremes[:, 0]
+    x1_range = extremes[:, Extreme.X1_MAX] - extremes[:, Extreme.X1_MIN]
     pos_range = np.where(np.isfinite(x1_range), x1_range, 0.0)
     omega = 2.0 * np.pi / forcing_periods
     vel_range = omega * pos_range
@@ -202,14 +203,14 @@ def _clip01(values: np.ndarray) -> np.ndarray:
 
 
 def classify_records(
-    records: Any, record_periods: int, forcing_periods: np.ndarray, classify: Any, kernels: Any
+    records: Any, record_periods: int, forcing_periods: np.ndarray, classify: Any
 ) -> dict[str, list]:
     """Instance columns of every row of a batch, vectorised (same values as ``classify_row``).
 
     Parameters
     ----------
     records
-        A :class:`wedgemc.engine.ensemble.BatchRecords` (first ``records.n`` rows are used):
+        A :class:`wedgemc.contract.records.WindowRecords` (first ``records.n`` rows are used):
         ``strobe_mode (n, R + 1)``, ``strobe_state (n, R + 1, 4)``, ``accumulators (n, R, 5)``,
         ``extremes (n, 4)``, ``flags (n, 6)``, ``mappings (n, C)`` (ring of
         ``(window_period + 1) * 16 + label``) and ``histogram (n, 8)``.
@@ -219,9 +220,6 @@ def classify_records(
         ``(n,)`` forcing periods ``T = 2 pi / Omega`` (s).
     classify
         :class:`wedgemc.contract.settings.ClassifySettings` (``max_period``, ``periodicity_tol``).
-    kernels
-        Namespace with the column constants of the kernel records (``ACC_*``, ``FLAG_*``),
-        i.e. :mod:`wedgemc.engine.kernels`.
 
     Returns
     -------
@@ -247,17 +245,17 @@ def classify_records(
     if mode.shape != (n, R + 1) or state.shape != (n, R + 1, 4):
         raise ValueError(f"records hold {mode.shape[1] - 1} record periods: expected record_periods = {R}.")
     capacity = mappings.shape[1]
-    count = flags[:, kernels.FLAG_MAPPINGS].astype(np.int64)
-    window_label = flags[:, kernels.FLAG_WINDOW_LABEL].astype(np.int64)
+    count = flags[:, KernelFlag.MAPPINGS].astype(np.int64)
+    window_label = flags[:, KernelFlag.WINDOW_LABEL].astype(np.int64)
 
     # Status, in the precedence of attractor_status.
     finite = np.isfinite(state).all(axis=(1, 2))
-    diverged = (flags[:, kernels.FLAG_DIVERGED] != 0) | ~finite
-    overflow = ~diverged & (flags[:, kernels.FLAG_OVERFLOW] != 0)
+    diverged = (flags[:, KernelFlag.DIVERGED] != 0) | ~finite
+    overflow = ~diverged & (flags[:, KernelFlag.OVERFLOW] != 0)
     # Whether the ring still holds every window mapping (window_mappings' ``complete``):
     # when it has wrapped, its oldest entry (slot count % C) must predate the window.
     kept = np.minimum(count, capacity)
-    oldest = mappings[np.arange(n), np.where(count > 0, count - kept, 0) % capacity].astype(np.int64) // 16 - 1
+    oldest = mappings[np.arange(n), np.where(count > 0, count - kept, 0) % capacity].astype(np.int64) // PACK_BASE - 1
     complete = (count <= capacity) | ((kept > 0) & (oldest < 0))
 
     status = np.full(n, int(Status.APERIODIC), np.int64)
@@ -272,7 +270,7 @@ def classify_records(
     if maybe_stuck.size:
         packed, valid = _time_ordered_ring(mappings[maybe_stuck], count[maybe_stuck])
         # A window mapping has window period >= 0, i.e. packed >= 16.
-        none_in_window = ~(valid & (packed >= 16)).any(axis=1)
+        none_in_window = ~(valid & (packed >= PACK_BASE)).any(axis=1)
         stuck_rows = maybe_stuck[none_in_window]
         status[stuck_rows] = int(Status.NO_MOTION)
         undecided[stuck_rows] = False
@@ -307,20 +305,20 @@ def classify_records(
         packed, valid = _time_ordered_ring(mappings[periodic], count[periodic])
         # Tests on the packed value ``(start + 1) * 16 + label`` (floor division, so exact
         # for any int): start >= b  <=>  packed >= (b + 1) * 16; no div/mod of the whole ring.
-        lower = ((block_start + 1) * 16)[:, None]
-        in_window = valid & (packed >= 16)
-        in_block = in_window & (packed >= lower) & (packed < (R + 1) * 16)
+        lower = ((block_start + 1) * PACK_BASE)[:, None]
+        in_window = valid & (packed >= PACK_BASE)
+        in_block = in_window & (packed >= lower) & (packed < (R + 1) * PACK_BASE)
         # No mapping starts in the block: the word is the one in force (the last one that
         # started before it, else the one at t_ref), if known.
         has_before, last_before = _last_true(in_window & (packed < lower))
         rows = np.arange(periodic.size)
-        in_force = np.where(has_before, packed[rows, last_before] % 16, window_label[periodic])
+        in_force = np.where(has_before, packed[rows, last_before] % PACK_BASE, window_label[periodic])
         # Compact each word to the left of a padded matrix so equal words are equal rows.
         r, c = np.nonzero(in_block)  # row-major: each word's labels in time order
         length = np.bincount(r, minlength=periodic.size)
         single = (length == 0) & (in_force >= 0)
         matrix = np.full((periodic.size, max(int(length.max()), 1)), _PAD, np.uint8)
-        matrix[r, np.arange(r.size) - (np.cumsum(length) - length)[r]] = packed[r, c] % 16
+        matrix[r, np.arange(r.size) - (np.cumsum(length) - length)[r]] = packed[r, c] % PACK_BASE
         matrix[single, 0] = in_force[single]
         distinct, inverse = _group_rows(matrix)
         tuples = [tuple(v for v in row if v != _PAD) for row in distinct.tolist()]
@@ -330,7 +328,7 @@ def classify_records(
         stuck_prone[periodic] = word_prone[inverse]
         # _word_complete: a wrapped ring must still reach back before the last period.
         has_any, first = _first_true(in_window)
-        first_start = packed[rows, first] // 16 - 1
+        first_start = packed[rows, first] // PACK_BASE - 1
         word_ok = complete[periodic] | (has_any & (first_start < block_start))
         for k, row in enumerate(periodic.tolist()):
             if word_ok[k]:
@@ -356,16 +354,22 @@ def classify_records(
     structure[no_motion] = NO_MOTION_STRUCTURE
     family[no_motion] = NO_MOTION_STRUCTURE
 
+    return _columns(status_labels, period, structure, family, stuck_prone, words,
+                    _no_motion_statistics(acc, n_stat, periods_t, no_motion), extremes)
+
+def _no_motion_statistics(acc: np.ndarray, n_stat: np.ndarray, periods_t: np.ndarray,
+                          no_motion: np.ndarray) -> dict[str, np.ndarray]:
+    """Window statistics of every row, no_motion rows set to classify_instance's constants."""
     stats = _window_statistics(
         acc,
         n_stat,
         periods_t,
         {
-            "stuck": kernels.ACC_STUCK,
-            "stick": kernels.ACC_STICK,
-            "impacts": kernels.ACC_IMPACTS,
-            "work_up": kernels.ACC_WORK_UP,
-            "work_down": kernels.ACC_WORK_DOWN,
+            "stuck": Accumulator.STUCK,
+            "stick": Accumulator.STICK,
+            "impacts": Accumulator.IMPACTS,
+            "work_up": Accumulator.WORK_UP,
+            "work_down": Accumulator.WORK_DOWN,
         },
     )
     # no_motion: fractions 1, no impacts, no friction work (classify_instance's constants).
@@ -378,16 +382,21 @@ def classify_records(
     ):
         stats[key][no_motion] = value
 
+    return stats
+
+
+def _columns(status_labels: list, period: np.ndarray, structure: np.ndarray, family: np.ndarray,
+             stuck_prone: np.ndarray, words: list, stats: dict[str, np.ndarray], extremes: np.ndarray) -> dict:
     return {
         "status": status_labels,
         "period": period.tolist(),
         "structure": structure.tolist(),
         "structure_family": family.tolist(),
         **{key: values.tolist() for key, values in stats.items()},
-        "x1_min": extremes[:, 0].tolist(),
-        "x1_max": extremes[:, 1].tolist(),
-        "accel1_min": extremes[:, 2].tolist(),
-        "accel1_max": extremes[:, 3].tolist(),
+        "x1_min": extremes[:, Extreme.X1_MIN].tolist(),
+        "x1_max": extremes[:, Extreme.X1_MAX].tolist(),
+        "accel1_min": extremes[:, Extreme.ACCEL1_MIN].tolist(),
+        "accel1_max": extremes[:, Extreme.ACCEL1_MAX].tolist(),
         "stuck_prone": stuck_prone.tolist(),
         "word": words,
     }

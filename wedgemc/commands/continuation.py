@@ -104,7 +104,7 @@ def refine_instance(params: Any, initial: Any = None, integrate: Any = None, cla
     and returns :func:`refine_orbit` of it; :func:`instance_columns` turns the result into
     instance-table columns.
     """
-    from wedgemc.simulation.orbit import simulate
+    from wedgemc.simulation.api import simulate
 
     return refine_orbit(simulate(params, initial, engine="reference", integrate=integrate, classify=classify),
                         check=check)

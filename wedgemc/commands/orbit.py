@@ -15,16 +15,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from wedgemc.simulation.orbit import OrbitResult, simulate
+from wedgemc.simulation.api import simulate
+from wedgemc.simulation.engines import DEFAULT_ENGINE
+from wedgemc.simulation.orbit import OrbitResult
 
 
 def default_engine() -> str:
-    """``taichi`` when the ensemble engine can be imported, else ``reference``."""
-    try:
-        import wedgemc.engine.single  # noqa: F401
-    except ImportError:
-        return "reference"
-    return "taichi"
+    """The default engine (:data:`wedgemc.simulation.engines.DEFAULT_ENGINE`)."""
+    return DEFAULT_ENGINE
 
 
 def run_orbit_command(config_path: Path, *, periods: int | None = None, engine: str | None = None,

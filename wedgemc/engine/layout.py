@@ -19,6 +19,7 @@ from wedgemc.model.coefficients import coefficient_table
 from wedgemc.model.params import PARAMETER_NAMES
 from wedgemc.model.segments import solve_segment
 from wedgemc.contract.settings import IntegrateSettings
+from wedgemc.contract.tolerances import CONTACT_TOL, DIVERGENCE_BOUND, EVENT_EPS
 
 #: Dynamics in the order of their coefficient blocks: bolster, wedge, stick up, stick down.
 DYNAMICS = ("bolster", "wedge", "up", "down")
@@ -50,10 +51,6 @@ PROPAGATOR_BASE = {d: INDEX[f"{d}_Pxx"] for d in DYNAMICS}
 #: Codes of ``[initial] mode``.
 INITIAL_MODE_CODES = {"auto": 0, "free": 1, "stick": 2}
 
-#: Same values as the reference integrator (wedgemc.reference.integrator).
-EVENT_EPS = 1e-12
-DIVERGENCE_BOUND = 1e6
-CONTACT_TOL = 1e-12
 
 
 def detection_steps(period: np.ndarray, fastest_rate: np.ndarray, steps_per_period: int) -> np.ndarray:

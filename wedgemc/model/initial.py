@@ -7,14 +7,13 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from wedgemc.contract.tolerances import CONTACT_TOL
 from wedgemc.errors import ConfigError, unknown_key_error
 from wedgemc.model.params import Parameters
 
 #: Allowed values of ``[initial] mode``.
 INITIAL_MODES = ("auto", "free", "stick")
 
-#: Relative tolerance (of the static deflection scale) within which z = 0 counts as contact.
-CONTACT_TOL = 1e-12
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -19,11 +19,8 @@ periodic
     :class:`RefinedOrbit`, :func:`refine_at`, :func:`refine_simulated`.
 continuation
     :func:`continue_orbit`: natural continuation with step halving and bifurcation labels.
-figures
-    The branch figure (switching phase and ``max |lambda|`` against the parameter).
-commands
-    :func:`refine_orbit` (``wedgemc orbit --refine``) and :func:`run_continue_command`
-    (``wedgemc continue``).
+The commands built on them (``wedgemc orbit --refine``, ``wedgemc continue``) are in
+:mod:`wedgemc.commands.continuation`; the branch figure in :mod:`wedgemc.report.branch_figures`.
 """
 
 from wedgemc.orbits.continuation import continue_orbit
@@ -42,18 +39,7 @@ __all__ = [
     "flow",
     "newton_fixed_point",
     "refine_at",
-    "refine_orbit",
     "refine_simulated",
-    "run_continue_command",
     "saltation_monodromy",
 ]
 
-
-def __getattr__(name: str):
-    # The command functions pull in matplotlib (the branch figure): import them on demand,
-    # so that `import wedgemc.orbits.flow` in a study worker stays light.
-    if name in ("refine_orbit", "run_continue_command"):
-        from wedgemc.commands import continuation as commands
-
-        return getattr(commands, name)
-    raise AttributeError(f"module 'wedgemc.orbits' has no attribute {name!r}")

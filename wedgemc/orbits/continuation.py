@@ -134,7 +134,7 @@ class _Walker:
     # -------------------------------------------------------------- seeding
     def seed(self, value: float, direction: str) -> RefinedOrbit | None:
         """Simulate and refine the attractor at ``value``; a new branch."""
-        from wedgemc.simulation.orbit import simulate
+        from wedgemc.simulation.api import simulate
 
         result = simulate(self.at(value), self.initial, engine="reference", integrate=self.integrate,
                           classify=self.classify)

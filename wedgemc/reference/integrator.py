@@ -32,15 +32,9 @@ from wedgemc.reference.roots import (
     ROOT_RTOL, ROOT_XTOL, anchor_slope, first_downward_crossing, next_cosine_crossing,
 )
 from wedgemc.contract.settings import IntegrateSettings
+from wedgemc.contract.tolerances import CLOSING_PERIODS, DIVERGENCE_BOUND, EVENT_EPS
 from wedgemc.contract.status import EventKind, Mode
 
-#: Event functions must move this far (times the problem scale) past zero right after
-#: the event that anchored the segment; it only guards against round-off re-triggering.
-EVENT_EPS = 1e-12
-#: |x| beyond this many length scales counts as divergence.
-DIVERGENCE_BOUND = 1e6
-#: Periods integrated past the window, at most, to learn how the last mapping ends.
-CLOSING_PERIODS = 2
 #: Gauss-Legendre nodes on [-1, 1] for the friction-work quadrature of one step.
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(6)
 

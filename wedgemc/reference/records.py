@@ -8,11 +8,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wedgemc.model.params import Parameters
+from wedgemc.contract.records import LABEL_PENDING
 from wedgemc.contract.settings import IntegrateSettings
 from wedgemc.contract.status import EventKind, Mode
 
-#: Label of a STICK mapping whose end (zero velocity or separation) is not known yet.
-LABEL_PENDING = -1
 
 
 @dataclass

@@ -10,7 +10,7 @@ pure-Python integrator row by row (slow; the cross-check and the fallback).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -18,19 +18,17 @@ import pandas as pd
 from wedgemc.errors import ConfigError
 from wedgemc.model.initial import INITIAL_MODES, InitialState, contact_tolerance, static_equilibrium
 from wedgemc.model.params import PARAMETER_NAMES, PRESETS, Parameters
+from wedgemc.contract.columns import INSTANCE, INSTANCE_INITIAL, INSTANCE_RESULTS, names
 from wedgemc.contract.settings import ClassifySettings, IntegrateSettings, coerce_settings
+from wedgemc.simulation.engines import DEFAULT_ENGINE, engine_class
 
 #: Initial-value columns of the input and output tables.
-INITIAL_COLUMNS: tuple[str, ...] = ("t0", "x1_0", "y1_0", "x2_0", "y2_0")
-#: Result columns after the parameters and initial values (INTERFACE.md).
-RESULT_COLUMNS: tuple[str, ...] = (
-    "status", "period", "structure", "structure_family", "n_impacts", "stuck_fraction",
-    "stick_fraction", "stuck_prone", "self_locking", "x1_min", "x1_max", "accel1_min",
-    "accel1_max", "friction_work_up", "friction_work_down",
-)
+INITIAL_COLUMNS: tuple[str, ...] = names(INSTANCE_INITIAL)
+#: Result columns after the parameters and initial values (README, *Output columns*).
+RESULT_COLUMNS: tuple[str, ...] = names(INSTANCE_RESULTS)
 #: Every column of the instance table, in order.
-INSTANCE_TABLE_COLUMNS: tuple[str, ...] = ("instance_id", *PARAMETER_NAMES, *INITIAL_COLUMNS, *RESULT_COLUMNS)
-ENGINES = ("taichi", "reference")
+INSTANCE_TABLE_COLUMNS: tuple[str, ...] = names(INSTANCE)
+_PANDAS_DTYPES = {"string": str, "bool": bool, "int32": np.int32, "int64": np.int64, "float64": float}
 
 ProgressCallback = Callable[[int], None]
 
@@ -125,13 +123,14 @@ def integrate_ensemble(
     table: pd.DataFrame,
     integrate: IntegrateSettings | Mapping[str, Any] | None = None,
     classify: ClassifySettings | Mapping[str, Any] | None = None,
-    engine: str = "taichi",
+    engine: str = DEFAULT_ENGINE,
     arch: str = "cpu",
     preset: str | None = None,
     batch_size: int = 65536,
     progress: ProgressCallback | None = None,
     initial_mode: str = "auto",
-) -> pd.DataFrame:
+    record_events: bool = False,
+) -> pd.DataFrame | EnsembleWithEvents:
     """Integrate and classify every row of ``table`` (INTERFACE.md Python API).
 
     Parameters
@@ -143,7 +142,8 @@ def integrate_ensemble(
     integrate, classify
         ``[integrate]`` / ``[classify]`` settings, as objects or dicts of their keys.
     engine
-        ``"taichi"`` (parallel kernels) or ``"reference"`` (pure Python, row by row).
+        A registered engine (:data:`wedgemc.simulation.engines.ENGINES`): ``"taichi"``
+        (parallel kernels, default) or ``"reference"`` (pure Python, row by row).
     arch
         Taichi architecture, ``"cpu"`` or ``"cuda"``.
     batch_size
@@ -153,29 +153,41 @@ def integrate_ensemble(
     initial_mode
         How every row's initial state is read (MODEL.md §9): ``"auto"`` (default),
         ``"free"`` or ``"stick"`` (``[initial] mode``).
+    record_events
+        Also return the switching events of the record window.
 
     Returns
     -------
-    pandas.DataFrame
-        :data:`INSTANCE_TABLE_COLUMNS`, one row per input row, same order.
+    pandas.DataFrame or EnsembleWithEvents
+        :data:`INSTANCE_TABLE_COLUMNS`, one row per input row, same order; with
+        ``record_events``, ``(table, events, truncated_instances)``.
     """
     integrate = coerce_settings(IntegrateSettings, integrate)
     classify = coerce_settings(ClassifySettings, classify)
-    if engine not in ENGINES:
-        raise ConfigError("engine", engine, "one of " + ", ".join(map(repr, ENGINES)))
+    runner = engine_class(engine)
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ConfigError("batch_size", batch_size, "an integer >= 1")
     if initial_mode not in INITIAL_MODES:
         raise ConfigError("initial.mode", initial_mode, "one of " + ", ".join(map(repr, INITIAL_MODES)))
     prepared = prepare_table(table, preset)
-    if engine == "taichi":
-        from wedgemc.engine.ensemble import run_taichi_ensemble
+    results, events, truncated = runner(integrate, classify, arch=arch, batch_size=batch_size,
+                                        initial_mode=initial_mode).run(prepared, progress, record_events)
+    table = assemble_instance_table(prepared, results)
+    if record_events:
+        return EnsembleWithEvents(table, events, truncated)
+    return table
 
-        results = run_taichi_ensemble(prepared, integrate, classify, arch=arch, batch_size=batch_size,
-                                      progress=progress, initial_mode=initial_mode)
-    else:
-        results = _run_reference(prepared, integrate, classify, progress, initial_mode)
-    return assemble_instance_table(prepared, results)
+
+class EnsembleWithEvents(NamedTuple):
+    """:func:`integrate_ensemble` with ``record_events=True``."""
+
+    #: The instance table (:data:`INSTANCE_TABLE_COLUMNS`).
+    table: pd.DataFrame
+    #: Switching events of the record window (:data:`wedgemc.contract.columns.SWITCHING`),
+    #: instance by instance, time ordered.
+    events: pd.DataFrame
+    #: Instances whose event record was cut at its capacity (they keep their first events).
+    truncated_instances: int
 
 
 def assemble_instance_table(prepared: pd.DataFrame, results: Mapping[str, Any]) -> pd.DataFrame:
@@ -183,30 +195,10 @@ def assemble_instance_table(prepared: pd.DataFrame, results: Mapping[str, Any]) 
     out = prepared.copy()
     for name in RESULT_COLUMNS:
         out[name] = results[name]
-    return out.astype({
-        "status": str, "structure": str, "structure_family": str, "period": np.int32,
-        "n_impacts": float, "stuck_fraction": float, "stick_fraction": float,
-        "stuck_prone": bool, "self_locking": bool, "x1_min": float, "x1_max": float,
-        "accel1_min": float, "accel1_max": float, "friction_work_up": float,
-        "friction_work_down": float,
+    return out.astype({c.name: _PANDAS_DTYPES[c.dtype] for c in INSTANCE_RESULTS if c.name != "period"} | {
+        "period": np.int32,
     })[list(INSTANCE_TABLE_COLUMNS)]
 
 
-def _run_reference(prepared: pd.DataFrame, integrate: IntegrateSettings, classify: ClassifySettings,
-                   progress: ProgressCallback | None, initial_mode: str = "auto") -> dict[str, list]:
-    from wedgemc.simulation.orbit import simulate
-
-    results: dict[str, list] = {name: [] for name in RESULT_COLUMNS}
-    initial_values = prepared[list(INITIAL_COLUMNS)].to_numpy(float)
-    for params, (t0, x1, y1, x2, y2) in zip(iter_parameters(prepared), initial_values):
-        initial = InitialState(t0=t0, x1=x1, y1=y1, x2=x2, y2=y2, mode=initial_mode)
-        summary = simulate(params, initial, engine="reference", integrate=integrate, classify=classify).summary
-        for name in RESULT_COLUMNS:
-            results[name].append(summary[name])
-        if progress is not None:
-            progress(1)
-    return results
-
-
-__all__ = ["INSTANCE_TABLE_COLUMNS", "INITIAL_COLUMNS", "RESULT_COLUMNS", "contact_tolerance",
+__all__ = ["DEFAULT_ENGINE", "EnsembleWithEvents", "INSTANCE_TABLE_COLUMNS", "INITIAL_COLUMNS", "RESULT_COLUMNS", "contact_tolerance",
            "integrate_ensemble", "prepare_table"]

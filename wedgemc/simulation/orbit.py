@@ -36,7 +36,6 @@ SUMMARY_FIELDS = (
     "stick_fraction", "friction_work_up", "friction_work_down", "x1_min", "x1_max",
     "accel1_min", "accel1_max", "stuck_prone", "self_locking",
 )
-ENGINES = ("reference", "taichi")
 
 
 @dataclass
@@ -105,50 +104,10 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def simulate(
-    params: Parameters,
-    initial: InitialState | None = None,
-    periods: int | str | None = None,
-    engine: str = "reference",
-    integrate: IntegrateSettings | Mapping[str, Any] | None = None,
-    classify: ClassifySettings | Mapping[str, Any] | None = None,
-    samples_per_period: int = 400,
-) -> OrbitResult:
-    """Integrate and classify one instance (INTERFACE.md Python API).
-
-    Parameters
-    ----------
-    params
-        Model parameters.
-    initial
-        Initial state; ``None`` is the static equilibrium (MODEL.md §9).
-    periods
-        Forcing periods at the end of the record window to sample densely into
-        ``timeseries``: an int, ``"auto"`` (two attractor periods, at least 2) or ``None``
-        (no dense output).
-    engine
-        ``"reference"`` (the pure-Python integrator) or ``"taichi"`` (the ensemble
-        engine, for one instance).
-    integrate, classify
-        ``[integrate]`` / ``[classify]`` settings, as objects or dicts of their keys.
-    samples_per_period
-        Density of the time series.
-
-    Returns
-    -------
-    OrbitResult
-    """
-    integrate = coerce_settings(IntegrateSettings, integrate)
-    classify = coerce_settings(ClassifySettings, classify)
-    initial = initial if initial is not None else static_equilibrium(params)
-    if engine not in ENGINES:
-        from wedgemc.errors import ConfigError
-
-        raise ConfigError("engine", engine, "one of " + ", ".join(map(repr, ENGINES)))
-    if engine == "taichi":
-        from wedgemc.engine.single import simulate_taichi
-
-        return simulate_taichi(params, initial, periods, integrate, classify, samples_per_period)
+def simulate_reference(params: Parameters, initial: InitialState, periods: int | str | None,
+                       integrate: IntegrateSettings, classify: ClassifySettings,
+                       samples_per_period: int = 400) -> OrbitResult:
+    """:func:`simulate` on the pure-Python reference integrator."""
     t_ref = initial.t0 + integrate.transient_periods * params.period
     t_end = t_ref + integrate.record_periods * params.period
     run = integrate_reference(params, initial, integrate, keep_pieces_from=None if periods is None else t_ref)

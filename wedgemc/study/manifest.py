@@ -23,7 +23,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from wedgemc import __version__
+from wedgemc.contract.version import __version__
 from wedgemc.atlas.shards import (
     INSTANCES_DIR, atomic_write_text, list_shards, read_shard_identity, shard_path, stray_temporary_files,
 )

@@ -36,6 +36,7 @@ from typing import Any
 
 from wedgemc.atlas.shards import shard_path, write_shard
 from wedgemc.errors import ConfigError, WedgemcError
+from wedgemc.simulation.engines import DEFAULT_ENGINE, ENGINES, engine_class
 from wedgemc.study.config import StudyConfig, load_config
 from wedgemc.study.manifest import (
     STATUS_LABELS, Manifest, ShardFailure, ShardRange, ShardRecord, open_study_folder, shard_identity,
@@ -45,7 +46,6 @@ from wedgemc.study.progress import ProgressArgument, make_progress
 from wedgemc.study.sampling import sample_instances, validate_samples
 from wedgemc.study.switching import reconcile_switching, switching_enabled
 
-ENGINES = ("taichi", "reference")
 
 
 class StudyError(WedgemcError):
@@ -132,12 +132,8 @@ class StudySummary:
 
 
 def default_engine() -> str:
-    """``"taichi"`` when the Taichi ensemble engine imports, else ``"reference"``."""
-    try:
-        import wedgemc.engine.ensemble  # noqa: F401
-    except ImportError:
-        return "reference"
-    return "taichi"
+    """The default engine (:data:`wedgemc.simulation.engines.DEFAULT_ENGINE`)."""
+    return DEFAULT_ENGINE
 
 
 def start_engine(engine: str, config: StudyConfig) -> None:
@@ -169,12 +165,12 @@ def compute_shard(config: StudyConfig, folder: Path, shard: ShardRange, *, engin
     started = time.perf_counter()
     samples = sample_instances(config, shard.start, shard.stop)
     events = None
-    if switching.switching_enabled(config):
-        table, events, truncated = switching.integrate_with_switching(samples, config, engine, progress)
-    else:
-        table = integrate_ensemble(samples, config.integrate, config.classify, engine=engine,
-                                   arch=config.execution.arch, batch_size=config.execution.batch_size,
-                                   progress=progress, initial_mode=switching.initial_mode(config))
+    record_events = switching.switching_enabled(config)
+    result = integrate_ensemble(samples, config.integrate, config.classify, engine=engine,
+                                arch=config.execution.arch, batch_size=config.execution.batch_size,
+                                progress=progress, initial_mode=switching.initial_mode(config),
+                                record_events=record_events)
+    table, events, truncated = result if record_events else (result, None, 0)
     if len(table) != shard.stop - shard.start:
         raise RuntimeError(f"the engine returned {len(table)} rows for {shard.stop - shard.start} instances")
     if config.classify.refine:
@@ -237,8 +233,7 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
     if not isinstance(config, StudyConfig):
         config = load_config(config)
     engine = engine or default_engine()
-    if engine not in ENGINES:
-        raise ConfigError("engine", engine, "one of " + ", ".join(map(repr, ENGINES)))
+    engine_class(engine)  # a bad name is a ConfigError before anything is written
     folder = Path(output if output is not None else config.study.output).expanduser().resolve()
     total = validate_samples(config)
     manifest = open_study_folder(folder, config, engine=engine, total=total, resume=resume, force=force)

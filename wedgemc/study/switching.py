@@ -8,8 +8,9 @@ per switching event of the record window (INTERFACE.md "Output folder"):
 ``mod(Omega t, 2 pi)``, ``x1 y1 x2 y2`` (post-impact velocities at an impact) and
 ``period`` (forcing period of the window it falls in, 0 .. R-1, int32).
 
-The Taichi kernel records the events while it integrates (``event_capacity`` > 0); the
-record has a fixed size per instance, :func:`event_capacity`, so an instance with more
+The engine records the events while it integrates
+(:func:`wedgemc.simulation.ensemble.integrate_ensemble` with ``record_events=True``); the
+record has a fixed size per instance, :func:`~wedgemc.simulation.engines.event_capacity`, so an instance with more
 window events than that (heavy chatter over a long window) keeps its *first* events and
 counts as truncated (``truncated_instances`` in the file metadata). The event buffer of
 one launch is bounded by :data:`EVENT_BUFFER_BYTES`: with switching on, a shard is
@@ -23,36 +24,25 @@ the same index, with its identity in the Parquet metadata; on ``--resume``
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from wedgemc.atlas.shards import atomic_write, shard_name, shard_path, stray_temporary_files
-from wedgemc.simulation.ensemble import INITIAL_COLUMNS, assemble_instance_table, iter_parameters, prepare_table
-from wedgemc.contract.status import EventKind
+from wedgemc.contract.columns import ARROW_TYPES, SWITCHING, annotate
+from wedgemc.simulation.engines import EVENT_BUFFER_BYTES, MAX_EVENTS_PER_INSTANCE, empty_events, event_capacity
 
 SWITCHING_DIR = "switching"
 #: Key of the shard identity in the Parquet key-value metadata.
 METADATA_KEY = b"wedgemc_switching"
-#: Most window events recorded per instance (a chatter attractor has ~25 per period).
-MAX_EVENTS_PER_INSTANCE = 2048
-#: Bound of the event buffer of one engine launch (instances x capacity x fields x 8 B).
-EVENT_BUFFER_BYTES = 256 * 2**20
 
-#: Arrow schema of a switching shard, in column order.
-SWITCHING_SCHEMA = pa.schema([
-    pa.field("instance_id", pa.int64(), nullable=False), pa.field("event", pa.string(), nullable=False),
-    pa.field("label", pa.int32(), nullable=False),
-    *[pa.field(name, pa.float64(), nullable=False) for name in ("t", "phase", "x1", "y1", "x2", "y2")],
-    pa.field("period", pa.int32(), nullable=False),
-])
+#: Arrow schema of a switching shard, in column order (units and descriptions from the contract).
+SWITCHING_SCHEMA = annotate(pa.schema([pa.field(c.name, ARROW_TYPES[c.dtype], nullable=False) for c in SWITCHING]),
+                            SWITCHING)
 SWITCHING_COLUMNS: tuple[str, ...] = tuple(SWITCHING_SCHEMA.names)
-_EVENT_LABELS = np.array([kind.label for kind in EventKind], dtype=object)
 
 
 def switching_enabled(config: Any) -> bool:
@@ -65,136 +55,9 @@ def switching_path(folder: str | Path, index: int) -> Path:
     return Path(folder) / SWITCHING_DIR / shard_name(index)
 
 
-def event_capacity(integrate: Any) -> int:
-    """Window events recorded per instance: every event the budget allows, at most
-    :data:`MAX_EVENTS_PER_INSTANCE`."""
-    return int(min(MAX_EVENTS_PER_INSTANCE, integrate.max_events_per_period * integrate.record_periods + 2))
-
-
-def empty_events() -> pd.DataFrame:
-    """A switching table with no rows (the schema's dtypes)."""
-    return SWITCHING_SCHEMA.empty_table().to_pandas()
-
-
-# --------------------------------------------------------------------------- integration
 def initial_mode(config: Any) -> str:
     """``[initial] mode`` of a study (``"auto"`` without an ``[initial]`` table)."""
     return config.initial.mode if config.initial is not None else "auto"
-
-
-def integrate_with_switching(samples: pd.DataFrame, config: Any, engine: str,
-                             progress: Callable[[int], None] | None = None
-                             ) -> tuple[pd.DataFrame, pd.DataFrame, int]:
-    """Integrate a shard's instances and keep their window events.
-
-    Parameters
-    ----------
-    samples
-        Sampled instances (:func:`wedgemc.study.sampling.sample_instances`).
-    config
-        The study (``[integrate]``, ``[classify]``, ``[execution]``).
-    engine
-        ``"taichi"`` or ``"reference"``.
-    progress
-        Called with each number of instances finished.
-
-    Returns
-    -------
-    table : pandas.DataFrame
-        The instance table, as :func:`wedgemc.simulation.ensemble.integrate_ensemble` returns it.
-    events : pandas.DataFrame
-        :data:`SWITCHING_COLUMNS`, instance by instance, time ordered.
-    truncated : int
-        Instances whose event record was cut at :func:`event_capacity`.
-    """
-    prepared = prepare_table(samples)
-    if engine == "taichi":
-        results, events, truncated = _run_taichi(prepared, config, progress)
-    else:
-        results, events, truncated = _run_reference(prepared, config, progress)
-    return assemble_instance_table(prepared, results), events, truncated
-
-
-def _run_taichi(prepared: pd.DataFrame, config: Any, progress: Callable[[int], None] | None):
-    from wedgemc.engine.ensemble import _RESULT_KEYS, TaichiEngine
-    from wedgemc.engine.runtime import ensure_taichi
-
-    ensure_taichi(config.execution.arch, config.execution.cpu_threads)
-    from wedgemc.engine import kernels
-
-    integrate = config.integrate
-    capacity = event_capacity(integrate)
-    per_instance = capacity * kernels.N_EVENT_FIELDS * 8
-    launch = max(1, min(config.execution.batch_size, EVENT_BUFFER_BYTES // per_instance, len(prepared)))
-    engine = TaichiEngine(integrate, config.classify, arch=config.execution.arch, batch_size=launch,
-                          event_capacity=capacity)
-    results: dict[str, list] = {key: [] for key in _RESULT_KEYS}
-    parts, truncated = [], 0
-    for start in range(0, len(prepared), launch):
-        batch = prepared.iloc[start:start + launch]
-        records = engine.run_batch(batch, initial_mode(config))
-        for key, values in engine.classify_batch(records, batch).items():
-            results[key].extend(values)
-        counts = np.minimum(records.flags[:, kernels.FLAG_EVENTS], capacity)
-        truncated += int(np.count_nonzero(records.flags[:, kernels.FLAG_EVENTS_LOST]))
-        parts.append(_kernel_events(records.events, counts, batch, integrate.transient_periods))
-        if progress is not None:
-            progress(len(batch))
-    return results, _concat(parts), truncated
-
-
-def _kernel_events(raw: np.ndarray, counts: np.ndarray, batch: pd.DataFrame, transient: int) -> pd.DataFrame:
-    """Kernel event records of one launch -> switching rows (vectorised
-    :func:`wedgemc.engine.single.events_frame`)."""
-    keep = np.arange(raw.shape[1])[None, :] < counts[:, None]
-    rows = raw[keep]  # row-major: instance by instance, each in time order
-    owner = np.repeat(np.arange(len(counts)), counts)
-    omega = batch["Omega"].to_numpy(float)[owner]
-    t0 = batch["t0"].to_numpy(float)[owner]
-    period = 2.0 * np.pi / omega
-    # The phase from the time inside the forcing period, as the kernel computes it.
-    local = rows[:, 0] - t0 - (transient + rows[:, 10]) * period
-    phase = np.mod(np.fmod(omega * t0, 2.0 * np.pi) + omega * local, 2.0 * np.pi)
-    return pd.DataFrame({
-        "instance_id": batch["instance_id"].to_numpy(np.int64)[owner],
-        "event": _EVENT_LABELS[rows[:, 1].astype(np.int64)], "label": rows[:, 2].astype(np.int32),
-        "t": rows[:, 0], "phase": phase, "x1": rows[:, 3], "y1": rows[:, 4], "x2": rows[:, 5],
-        "y2": rows[:, 6], "period": rows[:, 10].astype(np.int32),
-    })
-
-
-def _run_reference(prepared: pd.DataFrame, config: Any, progress: Callable[[int], None] | None):
-    from wedgemc.simulation.ensemble import RESULT_COLUMNS
-    from wedgemc.model.initial import InitialState
-    from wedgemc.simulation.orbit import simulate
-
-    integrate = config.integrate
-    results: dict[str, list] = {name: [] for name in RESULT_COLUMNS}
-    parts = []
-    values = prepared[list(INITIAL_COLUMNS)].to_numpy(float)
-    ids = prepared["instance_id"].to_numpy(np.int64)
-    for i, (params, (t0, x1, y1, x2, y2)) in enumerate(zip(iter_parameters(prepared), values)):
-        initial = InitialState(t0=t0, x1=x1, y1=y1, x2=x2, y2=y2, mode=initial_mode(config))
-        run = simulate(params, initial, engine="reference", integrate=integrate, classify=config.classify)
-        for name in RESULT_COLUMNS:
-            results[name].append(run.summary[name])
-        ev = run.events
-        t_ref = t0 + integrate.transient_periods * params.period
-        window = np.floor((ev["t"].to_numpy(float) - t_ref) / params.period)
-        parts.append(pd.DataFrame({
-            "instance_id": np.full(len(ev), ids[i], np.int64), "event": ev["event"].astype(str).to_numpy(),
-            "label": ev["label"].to_numpy(np.int32), **{c: ev[c].to_numpy(float) for c in
-                                                        ("t", "phase", "x1", "y1", "x2", "y2")},
-            "period": np.clip(window, 0, integrate.record_periods - 1).astype(np.int32),
-        }))
-        if progress is not None:
-            progress(1)
-    return results, _concat(parts), 0
-
-
-def _concat(parts: list[pd.DataFrame]) -> pd.DataFrame:
-    parts = [p for p in parts if len(p)]
-    return pd.concat(parts, ignore_index=True)[list(SWITCHING_COLUMNS)] if parts else empty_events()
 
 
 # --------------------------------------------------------------------------- files
@@ -285,6 +148,6 @@ def read_switching(folder: str | Path, columns: list[str] | None = None,
 
 
 __all__ = ["EVENT_BUFFER_BYTES", "MAX_EVENTS_PER_INSTANCE", "SWITCHING_COLUMNS", "SWITCHING_DIR",
-           "SWITCHING_SCHEMA", "empty_events", "event_capacity", "integrate_with_switching", "read_switching",
+           "SWITCHING_SCHEMA", "empty_events", "event_capacity", "initial_mode", "read_switching",
            "reconcile_switching", "switching_enabled", "switching_files", "switching_path",
            "write_switching_shard", "read_switching_identity"]

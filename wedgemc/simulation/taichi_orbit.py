@@ -12,8 +12,9 @@ import math
 import numpy as np
 import pandas as pd
 
-from wedgemc.engine.ensemble import TaichiEngine, classify_row, window_mappings
-from wedgemc.simulation.ensemble import prepare_table
+from wedgemc.classify.records import classify_row, window_mappings
+from wedgemc.contract.records import EventField, KernelFlag
+from wedgemc.engine.ensemble import TaichiEngine
 from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState
 from wedgemc.model.params import Parameters
@@ -33,14 +34,14 @@ def simulate_taichi(params: Parameters, initial: InitialState, periods: int | st
     """The Taichi-engine twin of :func:`wedgemc.simulation.orbit.simulate` (same result object)."""
     row = {**params.as_dict(), "t0": initial.t0, "x1_0": initial.x1, "y1_0": initial.y1,
            "x2_0": initial.x2, "y2_0": initial.y2}
-    prepared = prepare_table(pd.DataFrame([row]))
+    prepared = pd.DataFrame([{"instance_id": 0, **row}])  # params and initial state are validated
     capacity = int(min(MAX_ORBIT_EVENTS, integrate.max_events_per_period * integrate.record_periods + 2))
     engine = TaichiEngine(integrate, classify, batch_size=1, event_capacity=capacity)
     records = engine.run_batch(prepared, initial_mode=initial.mode)
     summary = classify_row(records, 0, integrate.record_periods, records.mappings.shape[1], params.period,
-                           classify, engine.kernels)
+                           classify)
     summary["self_locking"] = params.self_locking
-    count = min(int(records.flags[0, engine.kernels.FLAG_EVENTS]), capacity)
+    count = min(int(records.flags[0, KernelFlag.EVENTS]), capacity)
     events = events_frame(records.events[0, :count], params, initial, integrate)
     labels, starts, _ = window_mappings(records, 0, records.mappings.shape[1])
     mappings = pd.DataFrame({"label": labels.astype(np.int32), "period": starts.astype(np.int32)})
@@ -64,15 +65,16 @@ def simulate_taichi(params: Parameters, initial: InitialState, periods: int | st
 def events_frame(raw: np.ndarray, params: Parameters, initial: InitialState,
                  integrate: IntegrateSettings) -> pd.DataFrame:
     """Kernel event records -> the events DataFrame of :mod:`wedgemc.simulation.orbit`."""
-    kinds = [EventKind(int(k)) for k in raw[:, 1]]
-    t = raw[:, 0]
+    F = EventField
+    kinds = [EventKind(int(k)) for k in raw[:, F.KIND]]
+    t = raw[:, F.T]
     # Phase from the time within the forcing period, as the kernel computes it.
-    local = t - initial.t0 - (integrate.transient_periods + raw[:, 10]) * params.period
+    local = t - initial.t0 - (integrate.transient_periods + raw[:, F.PERIOD]) * params.period
     phase = np.mod(math.fmod(params.Omega * initial.t0, 2.0 * math.pi) + params.Omega * local, 2.0 * math.pi)
     frame = pd.DataFrame({
         "t": t, "phase": phase, "event": [k.label for k in kinds], "code": [k.code for k in kinds],
-        "label": raw[:, 2].astype(np.int32), "x1": raw[:, 3], "y1": raw[:, 4], "x2": raw[:, 5],
-        "y2": raw[:, 6], "N": raw[:, 7], "y1_pre": raw[:, 8], "y2_pre": raw[:, 9],
+        "label": raw[:, F.LABEL].astype(np.int32), "x1": raw[:, F.X1], "y1": raw[:, F.Y1], "x2": raw[:, F.X2],
+        "y2": raw[:, F.Y2], "N": raw[:, F.N], "y1_pre": raw[:, F.Y1_PRE], "y2_pre": raw[:, F.Y2_PRE],
     })
     return frame[list(EVENT_COLUMNS)]
 

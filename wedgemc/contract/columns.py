@@ -1,0 +1,250 @@
+"""The columns of every table wedgemc writes: name, dtype, unit and a one-line description.
+
+The single source of the Parquet field metadata (:func:`annotate`) and of README's column
+tables (:func:`markdown_table`; a test keeps README current). Units are those of the
+field set (SI); the generic set is dimensionless, so there every unit reads as 1.
+Templated names (``{axis}_bin``, ``share_{status}``) stand for a family of columns.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import pyarrow as pa
+
+__all__ = [
+    "ARROW_TYPES", "ATLAS", "Column", "INSTANCE", "INSTANCE_INITIAL", "INSTANCE_PARAMETERS", "INSTANCE_RESULTS", "ORBIT_EVENTS",
+    "ORBIT_TIMESERIES", "REGIONAL", "SENSITIVITY_INDICES", "SWITCHING", "TABLES", "annotate", "annotate_table", "describe",
+    "markdown_table", "names",
+]
+
+
+@dataclass(frozen=True)
+class Column:
+    """One column: ``name`` (may hold a ``{placeholder}``), ``dtype``, ``unit``, ``description``."""
+
+    name: str
+    dtype: str
+    unit: str
+    description: str
+
+    def matches(self, name: str) -> bool:
+        if "{" not in self.name:
+            return name == self.name
+        pattern = "^" + re.sub(r"\\\{\w+\\\}", ".+", re.escape(self.name)) + "$"
+        return re.match(pattern, name) is not None
+
+
+#: Arrow type of each dtype name used here.
+ARROW_TYPES: dict[str, pa.DataType] = {"int64": pa.int64(), "int32": pa.int32(), "float64": pa.float64(),
+                                       "string": pa.string(), "bool": pa.bool_()}
+
+
+def _c(name: str, dtype: str, unit: str, description: str) -> Column:
+    return Column(name, dtype, unit, description)
+
+
+INSTANCE_PARAMETERS: tuple[Column, ...] = (
+    _c("m1", "float64", "kg", "bolster mass"),
+    _c("m2", "float64", "kg", "mass of each wedge"),
+    _c("r1", "float64", "N s/m", "bolster damping"),
+    _c("r2", "float64", "N s/m", "damping of each wedge"),
+    _c("k1", "float64", "N/m", "stiffness of each bolster spring"),
+    _c("k2", "float64", "N/m", "stiffness of each wedge spring"),
+    _c("A0", "float64", "N", "excitation amplitude, A0 cos(Omega t)"),
+    _c("B0", "float64", "N", "constant load on the bolster"),
+    _c("mu", "float64", "1", "wall friction coefficient"),
+    _c("theta", "float64", "rad", "wedge angle"),
+    _c("e", "float64", "1", "restitution coefficient of the bolster-wedge impact"),
+    _c("Omega", "float64", "rad/s", "excitation frequency"),
+    _c("g", "float64", "m/s^2", "gravity (0: displacements from the static equilibrium)"),
+)
+INSTANCE_INITIAL: tuple[Column, ...] = (
+    _c("t0", "float64", "s", "start time"),
+    _c("x1_0", "float64", "m", "initial bolster displacement"),
+    _c("y1_0", "float64", "m/s", "initial bolster velocity"),
+    _c("x2_0", "float64", "m", "initial wedge displacement"),
+    _c("y2_0", "float64", "m/s", "initial wedge velocity"),
+)
+INSTANCE_RESULTS: tuple[Column, ...] = (
+    _c("status", "string", "", "periodic, aperiodic, no_motion, diverged or unconverged"),
+    _c("period", "int32", "forcing periods", "stroboscopic period (0 unless periodic)"),
+    _c("structure", "string", "", "canonical mapping structure P_{...}, NM, or the label histogram"),
+    _c("structure_family", "string", "", "family of the structure, NM, or the status"),
+    _c("n_impacts", "float64", "1/period", "impacts per forcing period"),
+    _c("stuck_fraction", "float64", "1", "fraction of time STUCK"),
+    _c("stick_fraction", "float64", "1", "fraction of time in STICK"),
+    _c("stuck_prone", "bool", "", "the attractor has a STUCK mapping (label 0) or is no_motion"),
+    _c("self_locking", "bool", "", "tan(theta) <= mu"),
+    _c("x1_min", "float64", "m", "least bolster displacement in the record window"),
+    _c("x1_max", "float64", "m", "greatest bolster displacement in the record window"),
+    _c("accel1_min", "float64", "m/s^2", "least bolster acceleration in the record window"),
+    _c("accel1_max", "float64", "m/s^2", "greatest bolster acceleration in the record window"),
+    _c("friction_work_up", "float64", "J/period", "friction work per wedge and period, wedge moving up"),
+    _c("friction_work_down", "float64", "J/period", "friction work per wedge and period, wedge moving down"),
+)
+INSTANCE_REFINEMENT: tuple[Column, ...] = (
+    _c("refined", "bool", "", "Newton refinement converged ([classify] refine)"),
+    _c("residual", "float64", "1", "scaled residual of the refined fixed point"),
+    _c("newton_iterations", "int64", "", "Newton iterations"),
+    _c("eig_abs_max", "float64", "1", "largest |eigenvalue| of the monodromy matrix"),
+    _c("stable", "bool", "", "eig_abs_max < 1"),
+)
+#: ``part-NNNNN.parquet`` (the instance table, :func:`wedgemc.integrate_ensemble`).
+INSTANCE: tuple[Column, ...] = (
+    _c("instance_id", "int64", "", "row of the study's design"),
+    *INSTANCE_PARAMETERS, *INSTANCE_INITIAL, *INSTANCE_RESULTS,
+)
+
+#: ``atlas/atlas.parquet`` (one row per cell of the atlas grid).
+ATLAS: tuple[Column, ...] = (
+    _c("{axis}_bin", "int32", "", "bin index of the cell along the axis"),
+    _c("{axis}_low", "float64", "axis unit", "lower edge of the cell along the axis"),
+    _c("{axis}_high", "float64", "axis unit", "upper edge of the cell along the axis"),
+    _c("count", "int64", "", "instances in the cell"),
+    _c("stuck_prone_fraction", "float64", "1", "share of stuck-prone instances in the cell"),
+    _c("dominant_structure", "string", "", "most frequent structure family among settled instances"),
+    _c("dominant_structure_share", "float64", "1", "share of the cell with the dominant structure"),
+    _c("n_structures", "int64", "", "distinct structure families among settled instances"),
+    _c("share_{status}", "float64", "1", "share of the cell's instances with this status"),
+    _c("mean_stuck_fraction", "float64", "1", "mean stuck_fraction of the cell"),
+    _c("mean_stick_fraction", "float64", "1", "mean stick_fraction of the cell"),
+    _c("mean_n_impacts", "float64", "1/period", "mean n_impacts of the cell"),
+)
+
+#: ``switching/part-NNNNN.parquet`` (one row per switching event of the record window).
+SWITCHING: tuple[Column, ...] = (
+    _c("instance_id", "int64", "", "instance the event belongs to"),
+    _c("event", "string", "", "impact, capture, zero_velocity, release or separation"),
+    _c("label", "int32", "", "label of the mapping that starts at the event"),
+    _c("t", "float64", "s", "event time"),
+    _c("phase", "float64", "rad", "forcing phase mod(Omega t, 2 pi)"),
+    _c("x1", "float64", "m", "bolster displacement"),
+    _c("y1", "float64", "m/s", "bolster velocity (post-impact at an impact)"),
+    _c("x2", "float64", "m", "wedge displacement"),
+    _c("y2", "float64", "m/s", "wedge velocity (post-impact at an impact)"),
+    _c("period", "int32", "", "forcing period of the record window, 0 .. R-1"),
+)
+
+#: ``sensitivity/indices.parquet`` (NaN where a method does not define a value).
+SENSITIVITY_INDICES: tuple[Column, ...] = (
+    _c("method", "string", "", "sobol, morris or rsa"),
+    _c("output", "string", "", "instance column analysed"),
+    _c("parameter", "string", "", "input parameter"),
+    _c("parameter_2", "string", "", "second parameter of a second-order index (else null)"),
+    _c("S1", "float64", "1", "first-order Sobol' index"),
+    _c("S1_conf", "float64", "1", "half-width of the 95% interval of S1"),
+    _c("ST", "float64", "1", "total-order Sobol' index"),
+    _c("ST_conf", "float64", "1", "half-width of the 95% interval of ST"),
+    _c("S2", "float64", "1", "second-order Sobol' index"),
+    _c("S2_conf", "float64", "1", "half-width of the 95% interval of S2"),
+    _c("mu_star", "float64", "output unit", "Morris mean absolute elementary effect"),
+    _c("mu_star_conf", "float64", "output unit", "half-width of the 95% interval of mu_star"),
+    _c("mu", "float64", "output unit", "Morris mean elementary effect"),
+    _c("sigma", "float64", "output unit", "standard deviation of the elementary effects"),
+    _c("ks", "float64", "1", "Kolmogorov-Smirnov distance, stuck-prone vs stuck-free (rsa)"),
+    _c("ks_pvalue", "float64", "1", "p-value of ks"),
+    _c("n", "float64", "", "instances used"),
+    _c("n_imputed", "float64", "", "non-finite outputs replaced by the mean"),
+    _c("output_std", "float64", "output unit", "standard deviation of the output"),
+)
+
+#: ``sensitivity/regional.parquet`` (stuck-prone share per bin of each varied parameter).
+REGIONAL: tuple[Column, ...] = (
+    _c("method", "string", "", "rsa"),
+    _c("parameter", "string", "", "varied parameter"),
+    _c("bin", "int32", "", "bin index (or the index of a discrete value)"),
+    _c("low", "float64", "parameter unit", "lower edge of the bin"),
+    _c("high", "float64", "parameter unit", "upper edge of the bin"),
+    _c("centre", "float64", "parameter unit", "centre of the bin"),
+    _c("count", "int64", "", "instances in the bin"),
+    _c("stuck_prone_share", "float64", "1", "share of stuck-prone instances in the bin"),
+    _c("ks", "float64", "1", "Kolmogorov-Smirnov distance of the parameter, prone vs free"),
+    _c("ks_pvalue", "float64", "1", "p-value of ks"),
+)
+
+#: ``events.parquet`` of ``wedgemc orbit``.
+ORBIT_EVENTS: tuple[Column, ...] = (
+    _c("t", "float64", "s", "event time"),
+    _c("phase", "float64", "rad", "forcing phase mod(Omega t, 2 pi)"),
+    _c("event", "string", "", "impact, capture, zero_velocity, release or separation"),
+    _c("code", "string", "", "one-letter event code I C Z L S"),
+    _c("label", "int32", "", "label of the mapping that starts at the event"),
+    _c("x1", "float64", "m", "bolster displacement"),
+    _c("y1", "float64", "m/s", "bolster velocity (post-impact at an impact)"),
+    _c("x2", "float64", "m", "wedge displacement"),
+    _c("y2", "float64", "m/s", "wedge velocity (post-impact at an impact)"),
+    _c("N", "float64", "N", "normal force between bolster and wedge"),
+    _c("y1_pre", "float64", "m/s", "bolster velocity before an impact"),
+    _c("y2_pre", "float64", "m/s", "wedge velocity before an impact"),
+)
+
+#: ``timeseries.parquet`` of ``wedgemc orbit`` (dense samples of the last periods).
+ORBIT_TIMESERIES: tuple[Column, ...] = (
+    _c("t", "float64", "s", "time"),
+    _c("phase", "float64", "rad", "forcing phase mod(Omega t, 2 pi)"),
+    _c("mode", "string", "", "free, stick or stuck"),
+    _c("x1", "float64", "m", "bolster displacement"),
+    _c("y1", "float64", "m/s", "bolster velocity"),
+    _c("x2", "float64", "m", "wedge displacement"),
+    _c("y2", "float64", "m/s", "wedge velocity"),
+    _c("a1", "float64", "m/s^2", "bolster acceleration"),
+    _c("a2", "float64", "m/s^2", "wedge acceleration"),
+    _c("N", "float64", "N", "normal force between bolster and wedge"),
+    _c("friction", "float64", "N", "wall friction force on a wedge"),
+)
+
+#: Every table by the file it describes (README's column tables, in this order).
+TABLES: dict[str, tuple[Column, ...]] = {
+    "instances": INSTANCE + INSTANCE_REFINEMENT,
+    "atlas": ATLAS,
+    "switching": SWITCHING,
+    "sensitivity indices": SENSITIVITY_INDICES,
+    "sensitivity regional": REGIONAL,
+    "orbit events": ORBIT_EVENTS,
+    "orbit timeseries": ORBIT_TIMESERIES,
+}
+
+
+def names(columns: Iterable[Column]) -> tuple[str, ...]:
+    """The column names of a (non-templated) column set, in order."""
+    return tuple(c.name for c in columns)
+
+
+def describe(name: str, columns: Iterable[Column]) -> Column | None:
+    """The entry of ``columns`` that describes column ``name`` (templates match), or ``None``."""
+    for column in columns:
+        if column.matches(name):
+            return column
+    return None
+
+
+def annotate(schema: pa.Schema, columns: Iterable[Column]) -> pa.Schema:
+    """``schema`` with each field's ``unit`` and ``description`` in its field metadata.
+
+    Fields that ``columns`` does not describe are left as they are; schema-level
+    metadata is kept.
+    """
+    columns = tuple(columns)
+    fields = []
+    for field in schema:
+        entry = describe(field.name, columns)
+        if entry is not None:
+            meta = {**(field.metadata or {}), b"unit": entry.unit.encode(), b"description": entry.description.encode()}
+            field = field.with_metadata(meta)
+        fields.append(field)
+    return pa.schema(fields, metadata=schema.metadata)
+
+
+def annotate_table(table: pa.Table, columns: Iterable[Column]) -> pa.Table:
+    """``table`` with :func:`annotate`'s field metadata (same data)."""
+    return table.cast(annotate(table.schema, columns))
+
+
+def markdown_table(columns: Iterable[Column]) -> str:
+    """README's table of a column set: column, dtype, unit, description."""
+    lines = ["| column | dtype | unit | description |", "|---|---|---|---|"]
+    lines += [f"| `{c.name}` | {c.dtype} | {c.unit or '-'} | {c.description} |" for c in columns]
+    return "\n".join(lines)
