@@ -36,6 +36,7 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from wedgemc.atlas.shards import atomic_write
+from wedgemc.contract.columns import ATLAS, annotate_table
 from wedgemc.contract.status import Status
 
 if TYPE_CHECKING:  # a type only: importing wedgemc.study here would make the import order matter
@@ -273,13 +274,15 @@ def _atlas_frame(axes: Sequence[AtlasAxis], shape: tuple[int, ...], counters: _C
     return frame
 
 
-def write_atlas(frame: pd.DataFrame, path: Path, axes: Sequence[AtlasAxis]) -> Path:
-    """Write an atlas table atomically, with the axes in the Parquet metadata."""
+def write_atlas(frame: pd.DataFrame, path: Path, axes: Sequence[AtlasAxis], config_sha256: str | None = None) -> Path:
+    """Write an atlas table atomically, with the axes and the study's config hash in the Parquet
+    metadata and each column's unit and description in its field metadata."""
     table = pa.Table.from_pandas(frame, preserve_index=False)
     table = table.cast(table.schema.set(table.schema.get_field_index("dominant_structure"),
                                         pa.field("dominant_structure", pa.string())))
-    meta = {ATLAS_METADATA_KEY: json.dumps({"axes": [asdict(a) for a in axes]}).encode()}
-    table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
+    meta = {ATLAS_METADATA_KEY: json.dumps({"axes": [asdict(a) for a in axes],
+                                            "config_sha256": config_sha256}).encode()}
+    table = annotate_table(table.replace_schema_metadata({**(table.schema.metadata or {}), **meta}), ATLAS)
     return atomic_write(path, lambda stream: pq.write_table(table, stream))
 
 
@@ -287,7 +290,7 @@ def build_atlas(config: StudyConfig, folder: Path, paths: Sequence[Path]) -> Pat
     """Aggregate the shards ``paths`` of a study onto its ``[atlas]`` and write ``atlas/atlas.parquet``."""
     axes = atlas_axes(config, paths)
     frame = aggregate_atlas(paths, axes)
-    return write_atlas(frame, Path(folder) / ATLAS_DIR / ATLAS_FILE, axes)
+    return write_atlas(frame, Path(folder) / ATLAS_DIR / ATLAS_FILE, axes, config.sha256())
 
 
 __all__ = ["ATLAS_DIR", "ATLAS_FILE", "ATLAS_METADATA_KEY", "AtlasAxis", "aggregate_atlas", "atlas_axes",

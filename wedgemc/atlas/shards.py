@@ -26,6 +26,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from wedgemc.contract.columns import INSTANCE as INSTANCE_COLUMN_SET
+from wedgemc.contract.columns import INSTANCE_REFINEMENT, annotate
 from wedgemc.simulation.ensemble import INSTANCE_TABLE_COLUMNS
 
 #: Folder of the instance shards inside a study folder.
@@ -53,8 +55,8 @@ def _column_type(name: str) -> pa.DataType:
 #: Arrow schema of the instance table (INTERFACE.md "Output folder"), in column order.
 #: Written explicitly so that every shard has the same types whatever pandas infers
 #: (e.g. an all-empty string column, or pandas' own string dtype).
-INSTANCE_SCHEMA: pa.Schema = pa.schema([pa.field(name, _column_type(name), nullable=name in _STRING_COLUMNS)
-                                        for name in INSTANCE_TABLE_COLUMNS])
+INSTANCE_SCHEMA: pa.Schema = annotate(pa.schema([pa.field(name, _column_type(name), nullable=name in _STRING_COLUMNS)
+                                                 for name in INSTANCE_TABLE_COLUMNS]), INSTANCE_COLUMN_SET)
 
 #: Extra columns of ``[classify] refine = true`` (issue 5): Newton refinement and stability
 #: of periodic rows (``refined`` False and NaN elsewhere); eigenvalues as lists.
@@ -67,7 +69,8 @@ REFINE_FIELDS: tuple[pa.Field, ...] = (
     pa.field("stable", pa.bool_(), nullable=False),
 )
 #: Schema of the shards of a study with ``[classify] refine = true``.
-REFINED_INSTANCE_SCHEMA: pa.Schema = pa.schema(list(INSTANCE_SCHEMA) + list(REFINE_FIELDS))
+REFINED_INSTANCE_SCHEMA: pa.Schema = annotate(pa.schema(list(INSTANCE_SCHEMA) + list(REFINE_FIELDS)),
+                                              INSTANCE_COLUMN_SET + INSTANCE_REFINEMENT)
 
 _SHARD_PATTERN = re.compile(r"part-(\d{5,})\.parquet")
 _TEMPORARY_PATTERN = re.compile(r"\..+\.tmp-[0-9a-f]+-[0-9a-f]+")

@@ -140,8 +140,10 @@ def _normalised(
         auto_pos, auto_vel = state_scales(state)
         pos_scale = auto_pos if pos_scale is None else pos_scale
         vel_scale = auto_vel if vel_scale is None else vel_scale
-    pos = tol * max(float(pos_scale), _ABSOLUTE_FLOOR)
-    vel = tol * max(float(vel_scale), _ABSOLUTE_FLOOR)
+    # Floored again after the product: once Taichi has started, the CPU may flush subnormals
+    # to zero, and 0 / 0 would make a constant state a mismatch.
+    pos = max(tol * max(float(pos_scale), _ABSOLUTE_FLOOR), _ABSOLUTE_FLOOR)
+    vel = max(tol * max(float(vel_scale), _ABSOLUTE_FLOOR), _ABSOLUTE_FLOOR)
     out = np.empty((_N_COMPARED, state.shape[0]))
     np.divide(state.T, np.array([[pos], [vel], [pos], [vel]]), out=out[:4])
     out[4] = strobe_mode

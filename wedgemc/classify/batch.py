@@ -90,7 +90,7 @@ def _period_and_converging(
     q_max = min(int(max_period), last // 2)
     if q_conv < 1 or n_rows == 0:
         return period, converging
-    divisor = np.stack([tol * pos, tol * vel, tol * pos, tol * vel], axis=1)[:, None, :]
+    divisor = np.maximum(np.stack([tol * pos, tol * vel, tol * pos, tol * vel], axis=1), _ABSOLUTE_FLOOR)[:, None, :]
     # Huge states over tiny scales overflow to inf (and inf - inf is NaN); "<= 1" fails for
     # both, as in the per-row code, so the warnings are noise.
     with np.errstate(over="ignore", invalid="ignore"):

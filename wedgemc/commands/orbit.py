@@ -10,11 +10,14 @@ interrupted run never leaves a truncated file behind.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
+from wedgemc.atlas.shards import atomic_write, atomic_write_text
+from wedgemc.contract.columns import ORBIT_EVENTS, ORBIT_TIMESERIES, annotate_table
 from wedgemc.simulation.api import simulate
 from wedgemc.simulation.engines import DEFAULT_ENGINE
 from wedgemc.simulation.orbit import OrbitResult
@@ -47,8 +50,8 @@ def run_orbit_command(config_path: Path, *, periods: int | None = None, engine: 
     folder = Path(output) if output is not None else Path("runs") / f"orbit-{config.study.name}"
     folder.mkdir(parents=True, exist_ok=True)
     files = [
-        _write_parquet(result.events, folder / "events.parquet"),
-        _write_parquet(result.timeseries, folder / "timeseries.parquet"),
+        _write_parquet(result.events, folder / "events.parquet", ORBIT_EVENTS),
+        _write_parquet(result.timeseries, folder / "timeseries.parquet", ORBIT_TIMESERIES),
         _write_text(json.dumps(result.to_json_dict(), indent=2), folder / "summary.json"),
     ]
     if figures:
@@ -69,15 +72,10 @@ def _units(model_table: dict) -> str:
     return "SI" if model_table.get("preset", "generic") == "field" else "dimensionless"
 
 
-def _write_parquet(frame: pd.DataFrame, path: Path) -> Path:
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    frame.to_parquet(temporary, index=False)
-    os.replace(temporary, path)
-    return path
+def _write_parquet(frame: pd.DataFrame, path: Path, columns) -> Path:
+    table = annotate_table(pa.Table.from_pandas(frame, preserve_index=False), columns)
+    return atomic_write(path, lambda stream: pq.write_table(table, stream))
 
 
 def _write_text(text: str, path: Path) -> Path:
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    temporary.write_text(text + "\n")
-    os.replace(temporary, path)
-    return path
+    return atomic_write_text(path, text + "\n")

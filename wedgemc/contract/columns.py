@@ -17,7 +17,7 @@ import pyarrow as pa
 __all__ = [
     "ARROW_TYPES", "ATLAS", "Column", "INSTANCE", "INSTANCE_INITIAL", "INSTANCE_PARAMETERS", "INSTANCE_RESULTS", "ORBIT_EVENTS",
     "ORBIT_TIMESERIES", "REGIONAL", "SENSITIVITY_INDICES", "SWITCHING", "TABLES", "annotate", "annotate_table", "describe",
-    "markdown_table", "names",
+    "markdown_table", "names", "readme_tables",
 ]
 
 
@@ -88,8 +88,10 @@ INSTANCE_RESULTS: tuple[Column, ...] = (
 INSTANCE_REFINEMENT: tuple[Column, ...] = (
     _c("refined", "bool", "", "Newton refinement converged ([classify] refine)"),
     _c("residual", "float64", "1", "scaled residual of the refined fixed point"),
-    _c("newton_iterations", "int64", "", "Newton iterations"),
+    _c("newton_iterations", "int32", "", "Newton iterations"),
     _c("eig_abs_max", "float64", "1", "largest |eigenvalue| of the monodromy matrix"),
+    _c("eig_re", "list<float64>", "1", "real parts of the monodromy eigenvalues"),
+    _c("eig_im", "list<float64>", "1", "imaginary parts of the monodromy eigenvalues"),
     _c("stable", "bool", "", "eig_abs_max < 1"),
 )
 #: ``part-NNNNN.parquet`` (the instance table, :func:`wedgemc.integrate_ensemble`).
@@ -248,3 +250,13 @@ def markdown_table(columns: Iterable[Column]) -> str:
     lines = ["| column | dtype | unit | description |", "|---|---|---|---|"]
     lines += [f"| `{c.name}` | {c.dtype} | {c.unit or '-'} | {c.description} |" for c in columns]
     return "\n".join(lines)
+
+
+def readme_tables() -> str:
+    """README's column tables (between its ``columns`` markers), one per file."""
+    parts = [f"**{title}**\n\n{markdown_table(columns)}" for title, columns in TABLES.items()]
+    return "\n\n".join(parts)
+
+
+if __name__ == "__main__":  # python -m wedgemc.contract.columns: print README's column tables
+    print(readme_tables())

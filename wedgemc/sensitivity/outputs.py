@@ -48,6 +48,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from wedgemc.atlas.shards import atomic_write, read_instances
+from wedgemc.contract.columns import REGIONAL, SENSITIVITY_INDICES, Column, annotate_table
 from wedgemc.simulation.ensemble import INITIAL_COLUMNS
 from wedgemc.model.params import PARAMETER_NAMES
 from wedgemc.study.config import StudyConfig
@@ -306,13 +307,14 @@ def write_sensitivity(config: StudyConfig, folder: str | Path, paths: Sequence[P
     summary, profile = regional_sensitivity(table, regional_parameters(config, table), config.vary)
     if config.sensitivity is not None:
         parts = [analyse_indices(table, config), summary] if complete else [summary]
-        written["indices"] = _write_frame(pd.concat(parts, ignore_index=True), out_dir / INDICES_FILE)
-    written["regional"] = _write_frame(profile, out_dir / REGIONAL_FILE)
+        written["indices"] = _write_frame(pd.concat(parts, ignore_index=True), out_dir / INDICES_FILE,
+                                         SENSITIVITY_INDICES)
+    written["regional"] = _write_frame(profile, out_dir / REGIONAL_FILE, REGIONAL)
     return written
 
 
-def _write_frame(frame: pd.DataFrame, path: Path) -> Path:
-    table = pa.Table.from_pandas(frame, preserve_index=False)
+def _write_frame(frame: pd.DataFrame, path: Path, columns: Sequence[Column]) -> Path:
+    table = annotate_table(pa.Table.from_pandas(frame, preserve_index=False), columns)
     return atomic_write(path, lambda stream: pq.write_table(table, stream))
 
 
