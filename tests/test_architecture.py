@@ -18,14 +18,9 @@ RANK = {
 }
 #: Upward edges still to be re-homed, each named; the test fails on any other one, and on any
 #: of these that has gone (so the list only shrinks).
-KNOWN_UPWARD = {
-    ("wedgemc.study.runner", "wedgemc.report.build"),  # [report] built at the end of a study
-    ("wedgemc.study.refinement", "wedgemc.commands.continuation"),  # refine_instance
-}
+KNOWN_UPWARD: set[tuple[str, str]] = set()
 #: Import cycles still to be broken, as the sorted modules of the cycle.
-KNOWN_CYCLES = {
-    ("wedgemc.execution.dask_backend", "wedgemc.study.runner"),  # the Dask task runs compute_shard
-}
+KNOWN_CYCLES: set[tuple[str, ...]] = set()
 MAX_FUNCTION_LINES = 150
 #: Functions allowed to be longer, by (module path, name).
 LONG_FUNCTIONS = {

@@ -34,7 +34,7 @@ __all__ = [
 def __getattr__(name: str):
     # run_study lives with the study pipeline; import it lazily so `import wedgemc` stays light.
     if name == "run_study":
-        from wedgemc.study.runner import run_study
+        from wedgemc.commands.study import run_study
 
         return run_study
     raise AttributeError(f"module 'wedgemc' has no attribute {name!r}")

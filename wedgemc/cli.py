@@ -173,7 +173,8 @@ def _print_orbit_summary(result: Any, folder: Path) -> None:
 # --------------------------------------------------------------------- study
 def _study(args: argparse.Namespace) -> int:
     from wedgemc.study.config import load_config
-    from wedgemc.study.runner import StudyError, format_summary, run_study
+    from wedgemc.commands.study import run_study
+    from wedgemc.study.runner import StudyError, format_summary
 
     backend = args.backend or ("dask" if args.scheduler else None)
     # --backend local runs here: a scheduler address in the file does not apply then.

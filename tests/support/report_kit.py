@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.image import imread
 
 from wedgemc.study.config import load_config, parse_config
-from wedgemc.study.runner import run_study
+from wedgemc.commands.study import run_study
 
 STUDIES = Path(__file__).resolve().parents[2] / "studies"
 SHORT = {"transient_periods": 30, "record_periods": 8, "steps_per_period": 64}

@@ -15,17 +15,16 @@ but not the manifest can be verified and adopted on ``--resume`` instead of reco
 from __future__ import annotations
 
 import json
-import os
 import re
-import secrets
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from wedgemc.contract.atomic import atomic_write, atomic_write_text
 from wedgemc.contract.columns import INSTANCE as INSTANCE_COLUMN_SET
 from wedgemc.contract.columns import INSTANCE_REFINEMENT, annotate
 from wedgemc.simulation.ensemble import INSTANCE_TABLE_COLUMNS
@@ -114,58 +113,6 @@ def stray_temporary_files(directory: str | Path) -> list[Path]:
 
 
 # --------------------------------------------------------------------------- atomic writes
-def _fsync_directory(directory: Path) -> None:
-    # Makes the rename itself durable; not possible (nor needed) on Windows.
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
-    """Write a file so that it is either complete or absent, whatever happens.
-
-    Parameters
-    ----------
-    path
-        Final path; its folder is created if needed.
-    write
-        Called with a binary file object open on a temporary file next to ``path``.
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # pid + random suffix: two writers (Dask workers, a retried task) never share a name.
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid():x}-{secrets.token_hex(4)}")
-    try:
-        with temporary.open("wb") as stream:
-            write(stream)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
-    _fsync_directory(path.parent)
-    return path
-
-
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """:func:`atomic_write` of UTF-8 text."""
-    data = text.encode("utf-8")
-    return atomic_write(path, lambda stream: stream.write(data))
-
-
 # --------------------------------------------------------------------------- shards
 def instance_arrow_table(frame: pd.DataFrame, metadata: Mapping[str, Any] | None = None) -> pa.Table:
     """An instance DataFrame as an Arrow table with :data:`INSTANCE_SCHEMA`.

@@ -19,7 +19,6 @@ Wiring into the CLI (``wedgemc/cli.py``):
 from __future__ import annotations
 
 import json
-import math
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -27,106 +26,17 @@ from typing import Any
 
 import pandas as pd
 
+from wedgemc.contract.atomic import atomic_replace
 from wedgemc.errors import ConfigError
 from wedgemc.model.params import PARAMETER_NAMES
 from wedgemc.orbits.continuation import continue_orbit
 from wedgemc.report.branch_figures import write_branch_figure
-from wedgemc.orbits.periodic import RefinedOrbit, refine_simulated
+from wedgemc.orbits.refinement import (  # noqa: F401  (re-exported: the CLI's names)
+    REFINE_FIELDS, instance_columns, refine_fields, refine_instance, refine_orbit,
+)
 
 __all__ = ["REFINE_FIELDS", "continuation_json", "format_continuation", "format_refinement", "instance_columns",
            "refine_fields", "refine_instance", "refine_orbit", "run_continue_command"]
-
-#: The ``--refine`` fields of ``wedgemc orbit --json`` (INTERFACE.md), in order.
-REFINE_FIELDS = ("refined", "residual", "newton_iterations", "eig_abs_max", "eigenvalues", "stable")
-
-
-def _finite(value: float) -> float | None:
-    return float(value) if value is not None and math.isfinite(value) else None
-
-
-def refine_fields(orbit: RefinedOrbit) -> dict[str, Any]:
-    """The ``--refine`` fields of a refined orbit, as JSON-ready Python values.
-
-    Besides :data:`REFINE_FIELDS`: ``refine_reason`` (empty when refined),
-    ``eigenvalue_check`` (largest distance between the saltation and finite-difference
-    eigenvalues, ``None`` without a check), ``section_mode`` (the reduced coordinates the
-    eigenvalues refer to: free 4, stick 2, stuck 1) and ``refined_switching_point`` (the
-    first switching event after the section: ``t_mod_T``, ``phase``, ``event``, state).
-    """
-    refined = bool(orbit.converged and orbit.stability is not None)
-    newton = orbit.newton
-    eig = orbit.stability.eigenvalues if refined else []
-    out: dict[str, Any] = {
-        "refined": refined,
-        "residual": _finite(newton.residual) if newton is not None else None,
-        "newton_iterations": int(newton.iterations) if newton is not None else 0,
-        "eig_abs_max": _finite(orbit.eig_abs_max) if refined else None,
-        "eigenvalues": [[float(v.real), float(v.imag)] for v in eig],
-        "stable": bool(refined and orbit.stable),
-        "refine_reason": "" if refined else (orbit.reason or "not refined"),
-        "eigenvalue_check": _finite(orbit.eigenvalue_check) if refined else None,
-        "section_mode": orbit.state.mode.label if refined else None,
-    }
-    if refined:
-        point = orbit.switching_point()
-        out["refined_switching_point"] = {k: (v if isinstance(v, str) else _finite(v)) for k, v in point.items()}
-    return out
-
-
-def refine_orbit(result: Any, *, check: bool = True) -> dict[str, Any]:
-    """Newton refinement and stability of a simulated instance (``wedgemc orbit --refine``).
-
-    Parameters
-    ----------
-    result
-        The :class:`~wedgemc.simulation.orbit.OrbitResult` of :func:`wedgemc.simulate` (either engine).
-    check
-        Also compute the multipliers by finite differences (a few ms to a second) and
-        report their distance to the saltation ones as ``eigenvalue_check``.
-
-    Returns
-    -------
-    dict
-        ``refined`` (bool), ``residual`` (scaled max-norm of ``P^p(s) - s``),
-        ``newton_iterations``, ``eig_abs_max``, ``eigenvalues`` (list of ``[re, im]``,
-        decreasing modulus), ``stable`` (bool: all ``|lambda| < 1``), plus the extras of
-        :func:`refine_fields`. A non-periodic attractor, a word that changes during the
-        iteration or a Newton failure give ``refined = False`` and ``refine_reason``.
-    """
-    return refine_fields(refine_simulated(result, check=check))
-
-
-def refine_instance(params: Any, initial: Any = None, integrate: Any = None, classify: Any = None, *,
-                    check: bool = False) -> dict[str, Any]:
-    """Refinement fields of one instance given by its parameters (for ``[classify] refine``).
-
-    Integrates the instance with the reference engine (the ensemble engine keeps no events)
-    and returns :func:`refine_orbit` of it; :func:`instance_columns` turns the result into
-    instance-table columns.
-    """
-    from wedgemc.simulation.api import simulate
-
-    return refine_orbit(simulate(params, initial, engine="reference", integrate=integrate, classify=classify),
-                        check=check)
-
-
-def instance_columns(fields: dict[str, Any]) -> dict[str, Any]:
-    """Instance-table columns of ``[classify] refine = true`` from :func:`refine_orbit` fields.
-
-    ``refined`` (bool), ``residual``, ``newton_iterations``, ``eig_abs_max`` (float, NaN when
-    not refined), ``eig_re`` / ``eig_im`` (lists of float, decreasing modulus) and ``stable``.
-    """
-    nan = math.nan
-    return {
-        "refined": bool(fields["refined"]),
-        "residual": nan if fields["residual"] is None else float(fields["residual"]),
-        "newton_iterations": int(fields["newton_iterations"]),
-        "eig_abs_max": nan if fields["eig_abs_max"] is None else float(fields["eig_abs_max"]),
-        "eig_re": [float(re) for re, _ in fields["eigenvalues"]],
-        "eig_im": [float(im) for _, im in fields["eigenvalues"]],
-        "stable": bool(fields["stable"]),
-    }
-
 
 def format_refinement(fields: dict[str, Any]) -> list[str]:
     """Lines for the human summary of ``wedgemc orbit --refine``."""
@@ -211,20 +121,12 @@ def run_continue_command(config_path: str | Path, *, parameter: str | None = Non
                            classify=config.classify, max_halvings=max_halvings, check=check, progress=progress)
     folder = Path(output) if output is not None else Path("runs") / f"continue-{config.study.name}"
     folder.mkdir(parents=True, exist_ok=True)
-    files = [_atomic(folder / "continuation.parquet", lambda path: frame.to_parquet(path, index=False))]
+    files = [atomic_replace(folder / "continuation.parquet", lambda path: frame.to_parquet(path, index=False))]
     if figures:
         title = f"{config.study.name}: continuation along {spec.name}"
-        files.append(_atomic(folder / "continuation.png",
+        files.append(atomic_replace(folder / "continuation.png",
                              lambda path: write_branch_figure(frame, path, spec.name, title)))
     return frame, folder, files
-
-
-def _atomic(path: Path, write: Callable[[Path], Any]) -> Path:
-    """Write through a temporary name and rename, so no truncated file is left behind."""
-    temporary = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
-    write(temporary)
-    os.replace(temporary, path)
-    return path
 
 
 def format_continuation(frame: pd.DataFrame, folder: Path) -> list[str]:

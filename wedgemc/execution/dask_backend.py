@@ -42,6 +42,7 @@ still safe (only slower than several single-thread workers).
 
 from __future__ import annotations
 
+import importlib
 import secrets
 import threading
 from collections.abc import Callable, Iterator
@@ -96,10 +97,16 @@ def dask_client(address: str = "", n_workers: int = LOCAL_WORKERS) -> Iterator[A
             cluster.close()
 
 
-def shard_task(config: StudyConfig, folder: str, shard: ShardRange, engine: str, sha256: str) -> ShardRecord:
-    """The Dask task of one shard: compute it and write its file on the worker."""
-    from wedgemc.study.runner import compute_shard, start_engine
+def shard_task(config: StudyConfig, folder: str, shard: ShardRange, engine: str, sha256: str,
+               runner: str) -> ShardRecord:
+    """The Dask task of one shard: compute it and write its file on the worker.
 
+    ``runner`` names the module whose ``compute_shard`` and ``start_engine`` do the work (the
+    study runner that submitted the task): resolved on the worker by name, so this backend
+    does not import the layer that calls it, and a function replaced there is the one run.
+    """
+    module = importlib.import_module(runner)
+    compute_shard, start_engine = module.compute_shard, module.start_engine
     if engine != "taichi":
         return compute_shard(config, Path(folder), shard, engine=engine, sha256=sha256)
     with _ENGINE_LOCK:
@@ -110,7 +117,7 @@ def shard_task(config: StudyConfig, folder: str, shard: ShardRange, engine: str,
 def run_shards_dask(config: StudyConfig, folder: Path, shards: list[ShardRange], *, engine: str, sha256: str,
                     on_result: Callable[[ShardRecord], Any], on_failure: Callable[[ShardRange, BaseException], Any],
                     stop_on_error: bool, scheduler: str | None = None, retries: int = DEFAULT_RETRIES,
-                    n_workers: int = LOCAL_WORKERS) -> None:
+                    n_workers: int = LOCAL_WORKERS, runner: str) -> None:
     """Compute ``shards`` on a Dask cluster; report each as it completes (in completion order).
 
     Parameters
@@ -118,6 +125,8 @@ def run_shards_dask(config: StudyConfig, folder: Path, shards: list[ShardRange],
     config, folder, engine, sha256
         As for :func:`wedgemc.study.runner.compute_shard`; ``folder`` must be visible to
         the workers under the same path.
+    runner
+        Module providing ``compute_shard`` and ``start_engine`` (:func:`shard_task`).
     on_result, on_failure
         Called on the client for every finished / failed (after ``retries``) shard.
     stop_on_error
@@ -132,7 +141,7 @@ def run_shards_dask(config: StudyConfig, folder: Path, shards: list[ShardRange],
     address = config.execution.scheduler if scheduler is None else scheduler
     token = secrets.token_hex(4)  # unique keys: a long-lived scheduler must not reuse an old result
     with dask_client(address, n_workers) as client:
-        futures = {client.submit(shard_task, config, str(folder), shard, engine, sha256, retries=retries,
+        futures = {client.submit(shard_task, config, str(folder), shard, engine, sha256, runner, retries=retries,
                                  pure=False, key=f"wedgemc-shard-{shard.index:05d}-{token}"): shard
                    for shard in shards}
         for future in dd.as_completed(list(futures)):

@@ -101,8 +101,7 @@ def analyse_indices(table: pd.DataFrame, config: StudyConfig) -> pd.DataFrame:
     ``n_imputed``. A constant output gets zero indices from SALib; ``output_std = 0``
     tells it apart from a real zero.
     """
-    from SALib.analyze import morris as morris_analyze
-    from SALib.analyze import sobol as sobol_analyze
+    from wedgemc.sensitivity import morris, sobol
 
     sens = config.sensitivity
     if sens is None:
@@ -123,22 +122,17 @@ def analyse_indices(table: pd.DataFrame, config: StudyConfig) -> pd.DataFrame:
         from wedgemc.study.sampling import unit_samples
 
         design = np.asarray(unit_samples(config, 0, expected))
+    method = {sobol.NAME: sobol, morris.NAME: morris}[sens.method]
     for output in sens.outputs:
         y, n_imputed = _finite_output(ordered[output])
         base = {"method": sens.method, "output": output, "n": expected, "n_imputed": n_imputed,
                 "output_std": float(np.std(y))}
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # constant outputs divide by 0
-            if sens.method == "sobol":
-                si = sobol_analyze.analyze(problem, y, calc_second_order=sens.second_order,
-                                           num_resamples=resamples, conf_level=CONF_LEVEL,
-                                           seed=config.study.seed)
-            else:
-                si = morris_analyze.analyze(problem, design, y, num_resamples=resamples,
-                                            conf_level=CONF_LEVEL, num_levels=sens.num_levels,
-                                            seed=config.study.seed)
-        rows.extend(_method_rows(si, names, base, sens.method, sens.bootstrap > 0,
-                                 sens.method == "sobol" and sens.second_order))
+            method_rows = method.analyze(problem, design, y, second_order=sens.second_order,
+                                         num_levels=sens.num_levels, resamples=resamples, conf_level=CONF_LEVEL,
+                                         seed=config.study.seed, with_conf=sens.bootstrap > 0)
+        rows.extend({**base, **row} for row in method_rows)
     return _tidy(rows)
 
 
@@ -149,24 +143,6 @@ def _finite_output(column: pd.Series) -> tuple[np.ndarray, int]:
         y = y.copy()
         y[bad] = float(np.mean(y[~bad])) if (~bad).any() else 0.0
     return y, int(bad.sum())
-
-
-def _method_rows(si: dict, names: list[str], base: dict, method: str, with_conf: bool,
-                 second_order: bool) -> list[dict]:
-    keys = {"sobol": ("S1", "S1_conf", "ST", "ST_conf"), "morris": ("mu_star", "mu_star_conf", "mu", "sigma")}
-    rows = []
-    for j, name in enumerate(names):
-        row = {**base, "parameter": name}
-        for key in keys[method]:
-            row[key] = float(si[key][j])
-            if key.endswith("_conf") and not with_conf:
-                row[key] = math.nan
-        rows.append(row)
-    if second_order:
-        for j, k in zip(*np.triu_indices(len(names), 1)):
-            rows.append({**base, "parameter": names[j], "parameter_2": names[k], "S2": float(si["S2"][j, k]),
-                         "S2_conf": float(si["S2_conf"][j, k]) if with_conf else math.nan})
-    return rows
 
 
 def _tidy(rows: list[dict]) -> pd.DataFrame:

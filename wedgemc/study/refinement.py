@@ -23,7 +23,7 @@ REFINE_COLUMNS = ("refined", "residual", "newton_iterations", "eig_abs_max", "ei
 def add_refinement_columns(table: pd.DataFrame, integrate: IntegrateSettings,
                            classify: ClassifySettings) -> pd.DataFrame:
     """``table`` (instance columns) with the refinement columns appended."""
-    from wedgemc.commands.continuation import instance_columns, refine_instance
+    from wedgemc.orbits.refinement import instance_columns, refine_instance
 
     rows = []
     initial_values = table[list(INITIAL_COLUMNS)].to_numpy(float)

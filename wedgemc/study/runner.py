@@ -16,7 +16,8 @@ The pipeline of ARCHITECTURE.md, made safe to run for hours:
    kept), ``"continue"`` records the failure and goes on (``--resume`` retries it).
 5. With ``[atlas]``, the shards are aggregated out of core into ``atlas/atlas.parquet``;
    with ``[sensitivity]`` the indices go to ``sensitivity/`` (:mod:`wedgemc.sensitivity`),
-   with ``[report]`` the report to ``report/index.html`` (:mod:`wedgemc.report.build`).
+   with ``[report]`` the report to ``report/index.html`` (built after the study by
+   :func:`wedgemc.commands.study.run_study`, ``wedgemc.run_study``).
    With ``[report]`` or ``[output] switching``, every shard also writes its switching
    points (:mod:`wedgemc.study.switching`).
 
@@ -274,7 +275,7 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
 
                 run_shards_dask(config, folder, pending, engine=engine, sha256=manifest.config_sha256,
                                 on_result=lambda r: (record(r), bar.update(r.rows)), on_failure=fail,
-                                stop_on_error=stop_on_error)
+                                stop_on_error=stop_on_error, runner=__name__)
             else:
                 if pending:
                     start_engine(engine, config)
@@ -301,11 +302,7 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
     manifest.write()
     summary = _summary(manifest, config, kept, run, time.perf_counter() - started, atlas, failures)
     summary = replace(summary, sensitivity=sensitivity)
-    if config.report is not None and manifest.shards:
-        from wedgemc.report.build import build_report
-
-        # ``seconds`` stays the study's own time: the throughput is the engine's, not the plotting's.
-        summary = replace(summary, report=build_report(folder, config=config).index)
+    # ``[report]`` is built by wedgemc.commands.study.run_study (the report is a layer above).
     if failures and stop_on_error:
         raise StudyError(failures[0].describe() + f"; {len(manifest.shards)} of {manifest.n_shards} shards are "
                          f"on disk in {folder} (fix the cause, then run again with --resume)", summary)

@@ -1,0 +1,87 @@
+"""The one atomic file writer: a file is either complete or absent, whatever happens.
+
+Every file wedgemc writes goes through here (shards, atlas, manifest, report, orbit and
+continuation outputs), so a killed run never leaves a truncated file under a final name.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO, Any
+
+__all__ = ["atomic_replace", "atomic_write", "atomic_write_text", "temporary_name"]
+
+
+def temporary_name(path: Path) -> Path:
+    """A hidden temporary name next to ``path``; pid + random suffix, so two writers
+    (Dask workers, a retried task) never share one."""
+    return path.with_name(f".{path.name}.tmp-{os.getpid():x}-{secrets.token_hex(4)}")
+
+
+def _fsync_directory(directory: Path) -> None:
+    # Makes the rename itself durable; not possible (nor needed) on Windows.
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
+    """Write a file so that it is either complete or absent, whatever happens.
+
+    Parameters
+    ----------
+    path
+        Final path; its folder is created if needed.
+    write
+        Called with a binary file object open on a temporary file next to ``path``.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = temporary_name(path)
+    try:
+        with temporary.open("wb") as stream:
+            write(stream)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    _fsync_directory(path.parent)
+    return path
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """:func:`atomic_write` of UTF-8 text."""
+    data = text.encode("utf-8")
+    return atomic_write(path, lambda stream: stream.write(data))
+
+
+def atomic_replace(path: str | Path, write: Callable[[Path], Any]) -> Path:
+    """:func:`atomic_write` for writers that want a path (``write`` is called with a temporary one)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = Path(f"{temporary_name(path)}{path.suffix}")  # keep the suffix: writers infer the format
+    try:
+        write(temporary)
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    _fsync_directory(path.parent)
+    return path
