@@ -1,4 +1,4 @@
-"""Loader of the shared validation cases (../shared/data, VALIDATION.md)."""
+"""Loader of the validation cases in tests/data (provenance and tolerances: tests/data/README.md)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from wedgemc.model.initial import InitialState
 from wedgemc.model.params import PARAMETER_NAMES, Parameters
 from wedgemc.settings import ClassifySettings, IntegrateSettings
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
-DATA = SHARED / "data"
+# The data folder of the test tree, found by name so that this loader may live at any depth under tests/.
+DATA = next(folder for folder in Path(__file__).resolve().parents if folder.name == "tests") / "data"
 
 
 @dataclass(frozen=True)
@@ -48,13 +48,13 @@ def load_cases() -> list[GoldenCase]:
 
 
 def assert_matches_golden(case: GoldenCase, summary: dict, last_events: pd.DataFrame | None) -> None:
-    """Compare a summary (and, unless None, the last period's events) with VALIDATION.md's tolerances."""
+    """Compare a summary (and, unless None, the last period's events) within the tolerances of tests/data/README.md."""
     row = case.row
     assert summary["status"] == row["status"]
     assert summary["period"] == int(row["period"])
     assert summary["self_locking"] == (str(row["self_locking"]) == "True")
     if row["status"] != "periodic":
-        return  # VALIDATION.md: only status and period are comparable for aperiodic cases
+        return  # only status and period are comparable for aperiodic cases (tests/data/README.md)
     assert summary["structure"] == row["structure"]
     assert summary["structure_family"] == row["structure_family"]
     assert summary["stuck_prone"] == (str(row["stuck_prone"]) == "True")
