@@ -66,7 +66,7 @@ def test_scipy_loop_classifies_like_the_engine_on_the_quick_workloads(quick_resu
 def test_report_and_json_line(quick_result):
     result, _ = quick_result
     text = format_report(result)
-    assert "instance-periods per second" in text and "targets (issue 6)" in text
+    assert "instance-periods per second" in text and "targets:" in text
     for key in WORKLOADS:
         assert f"({key})" in text
     line = json_line(result)

@@ -1,6 +1,6 @@
 """wedgemc: where in parameter space a friction-wedge freight-car suspension gets stuck.
 
-The public API (INTERFACE.md):
+The public API (README, *Python API*):
 
 - :func:`load_config` — a study TOML file -> validated :class:`StudyConfig`;
 - :func:`simulate` — one instance -> :class:`OrbitResult` (events, mappings, summary);

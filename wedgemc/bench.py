@@ -1,6 +1,6 @@
 """``wedgemc bench``: instance-periods per second of the Taichi engine, measured side by side.
 
-Four workloads (issue 6, item 5): (a) the generic set at Omega = 6 (pure impact), (b) the
+Four workloads (README, *Performance*): (a) the generic set at Omega = 6 (pure impact), (b) the
 generic set at Omega = 1.35 (chatter, capture, stick and stuck), (c) the field set at
 theta = 0.654 (always in contact), (d) a random mix over the cross-check ranges. Every
 instance starts a little off its static equilibrium (seeded), so no two are identical.
@@ -43,7 +43,7 @@ WORKLOADS = {
     "a": "generic set, Omega = 6 (pure impact)",
     "b": "generic set, Omega = 1.35 (chatter, capture, stick, stuck)",
     "c": "field set, theta = 0.654 (always in contact: stick, stuck)",
-    "d": "random mix (both sets, issue 6 item 4 ranges)",
+    "d": "random mix (both sets, cross-check ranges)",
 }
 #: Scale factors of the random mix (as tests/engine/crosscheck.py).
 _SCALED = ("m1", "m2", "r1", "r2", "k1", "k2", "A0", "B0")
@@ -54,7 +54,7 @@ Progress = Callable[[str], None]
 def workload_table(key: str, n: int, seed: int = 0) -> pd.DataFrame:
     """``n`` instances of workload ``key`` (parameter and initial-value columns), vectorised.
 
-    Initial states: the static equilibrium (MODEL.md §9) moved by a common random offset
+    Initial states: the static equilibrium (README, *Initial states*) moved by a common random offset
     of both bodies, up to 1e-3 of the length scale in position and of length scale x
     Omega in velocity, so contact states stay in contact. Rows are nested: the first m
     rows do not depend on ``n``.

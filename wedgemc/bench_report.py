@@ -14,7 +14,7 @@ FEW_CLOSED_FORMS = 5.0
 
 
 def evaluate_targets(result: dict[str, Any]) -> dict[str, Any]:
-    """The targets of issue 6 with the measured values and ``met`` (``None``: not measured)."""
+    """The engine's performance targets with the measured values and ``met`` (``None``: not measured)."""
     loads = result["workloads"]
     scipy = {k: {"ratio": w["engine_vs_scipy"], "equal": w["scipy"]["equal_classification"]}
              for k, w in loads.items()}
@@ -123,7 +123,7 @@ def format_report(result: dict[str, Any]) -> str:
     out.append(f"peak RSS of the benchmark process {result['peak_rss_bytes'] / GIB:.2f} GiB; "
                f"total {result['seconds']:.0f} s")
     t = result["targets"]
-    out += ["", "targets (issue 6):"]
+    out += ["", "targets:"]
     ratios = ", ".join(f"({k}) {v['ratio']:,.0f}x at {v['equal']:.0%} equal" for k, v in
                        t["engine_1000x_scipy"]["values"].items())
     out.append(f"  engine >= 1000x scipy loop, equal classification: {_met(t['engine_1000x_scipy']['met'])}  [{ratios}]")

@@ -1,7 +1,7 @@
 """The baseline of ``wedgemc bench``: a per-instance ``scipy.integrate.solve_ivp`` loop.
 
 This is what a researcher would write without wedgemc: the equations of motion of
-MODEL.md typed in directly, integrated by ``solve_ivp`` (DOP853, ``rtol = 1e-10``)
+README's *The model* typed in directly, integrated by ``solve_ivp`` (DOP853, ``rtol = 1e-10``)
 between switching events that ``solve_ivp`` locates with terminal event functions:
 
 * FREE: impact ``z = x1 - x2`` falling to 0 (direction -1); after an impact the event
@@ -15,7 +15,7 @@ between switching events that ``solve_ivp`` locates with terminal event function
 The run is cut at every forcing period end for the stroboscopic states, and the mapping
 labels, per-period accumulators and flags are classified by the shared
 :func:`wedgemc.classify.classify_instance`, so the comparison with the engine is about
-integration only. It does not reproduce every corner of MODEL.md (no grazing search,
+integration only. It does not reproduce every corner of the model (no grazing search,
 window extremes from the solver's own points).
 """
 
@@ -99,7 +99,7 @@ class ScipyLoop:
         return self.a1f(x, y, t) - self.a2f(x, y)
 
     def decide(self, x: float, t: float) -> int:
-        """Zero-velocity rule (MODEL.md §4): +1, -1 or 0 (STUCK)."""
+        """Zero-velocity rule (README, *Events and transitions*): +1, -1 or 0 (STUCK)."""
         if self.a_stick(1, x, 0.0, t) > 0.0:
             return 1
         if not self.self_locking and self.a_stick(-1, x, 0.0, t) < 0.0:
@@ -113,7 +113,7 @@ class ScipyLoop:
             self.run.mappings.append([label, kind, direction, window])
 
     def close(self, separated: bool) -> None:
-        """Label the STICK mapping that ends here (MODEL.md §6)."""
+        """Label the STICK mapping that ends here (README, *Mapping labels*)."""
         m = self.run.mappings[-1]
         if m[0] == PENDING:
             if m[2] > 0:

@@ -1,6 +1,6 @@
 """Command line: argument parsing, exit codes and printing — nothing else.
 
-Exit codes (INTERFACE.md): 0 success, 2 bad config or arguments (the message names the
+Exit codes (README, *Commands*): 0 success, 2 bad config or arguments (the message names the
 key, the bad value and what is allowed), 1 runtime failure.
 """
 

@@ -2,7 +2,7 @@
 
 The one entry point shared by studies, benchmarks and users: every row of the input
 (model parameters and initial values) is integrated and classified, and the result
-has the instance columns of INTERFACE.md in the same row order. ``engine="taichi"``
+has the instance columns of README, *Python API*, in the same row order. ``engine="taichi"``
 runs the parallel kernels (``wedgemc.engine``); ``engine="reference"`` runs the
 pure-Python integrator row by row (slow; the cross-check and the fallback).
 """
@@ -22,7 +22,7 @@ from wedgemc.settings import ClassifySettings, IntegrateSettings, coerce_setting
 
 #: Initial-value columns of the input and output tables.
 INITIAL_COLUMNS: tuple[str, ...] = ("t0", "x1_0", "y1_0", "x2_0", "y2_0")
-#: Result columns after the parameters and initial values (INTERFACE.md).
+#: Result columns after the parameters and initial values (README, *Python API*).
 RESULT_COLUMNS: tuple[str, ...] = (
     "status", "period", "structure", "structure_family", "n_impacts", "stuck_fraction",
     "stick_fraction", "stuck_prone", "self_locking", "x1_min", "x1_max", "accel1_min",
@@ -39,7 +39,7 @@ def prepare_table(table: pd.DataFrame, preset: str | None = None) -> pd.DataFram
     """Complete and validate an instance table (parameters, initial values, ids).
 
     Missing parameter columns come from ``preset`` (default ``"generic"``); missing
-    initial values default to each row's static equilibrium (MODEL.md §9). Every row is
+    initial values default to each row's static equilibrium (README, *Initial states*). Every row is
     validated as :class:`~wedgemc.model.params.Parameters`; a bad row raises
     :class:`~wedgemc.errors.ConfigError` naming the row and the column.
     """
@@ -132,7 +132,7 @@ def integrate_ensemble(
     progress: ProgressCallback | None = None,
     initial_mode: str = "auto",
 ) -> pd.DataFrame:
-    """Integrate and classify every row of ``table`` (INTERFACE.md Python API).
+    """Integrate and classify every row of ``table`` (README, *Python API*).
 
     Parameters
     ----------
@@ -151,7 +151,7 @@ def integrate_ensemble(
     progress
         Called with the number of instances finished since the last call.
     initial_mode
-        How every row's initial state is read (MODEL.md §9): ``"auto"`` (default),
+        How every row's initial state is read (README, *Initial states*): ``"auto"`` (default),
         ``"free"`` or ``"stick"`` (``[initial] mode``).
 
     Returns
@@ -179,7 +179,7 @@ def integrate_ensemble(
 
 
 def assemble_instance_table(prepared: pd.DataFrame, results: Mapping[str, Any]) -> pd.DataFrame:
-    """Join a prepared input table with result columns, with the INTERFACE.md dtypes."""
+    """Join a prepared input table with result columns, with the instance-schema dtypes (``wedgemc.atlas.shards``)."""
     out = prepared.copy()
     for name in RESULT_COLUMNS:
         out[name] = results[name]

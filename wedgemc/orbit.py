@@ -26,7 +26,7 @@ from wedgemc.reference.records import ReferenceRun
 from wedgemc.settings import ClassifySettings, IntegrateSettings, coerce_settings
 from wedgemc.status import EventKind, Mode
 
-#: Columns of ``events.parquet`` (INTERFACE.md ``wedgemc orbit``).
+#: Columns of ``events.parquet`` (README, *Commands*, ``wedgemc orbit``).
 EVENT_COLUMNS = ("t", "phase", "event", "code", "label", "x1", "y1", "x2", "y2", "N", "y1_pre", "y2_pre")
 #: Columns of ``timeseries.parquet``.
 TIMESERIES_COLUMNS = ("t", "phase", "mode", "x1", "y1", "x2", "y2", "a1", "a2", "N", "friction")
@@ -114,14 +114,14 @@ def simulate(
     classify: ClassifySettings | Mapping[str, Any] | None = None,
     samples_per_period: int = 400,
 ) -> OrbitResult:
-    """Integrate and classify one instance (INTERFACE.md Python API).
+    """Integrate and classify one instance (README, *Python API*).
 
     Parameters
     ----------
     params
         Model parameters.
     initial
-        Initial state; ``None`` is the static equilibrium (MODEL.md §9).
+        Initial state; ``None`` is the static equilibrium (README, *Initial states*).
     periods
         Forcing periods at the end of the record window to sample densely into
         ``timeseries``: an int, ``"auto"`` (two attractor periods, at least 2) or ``None``
@@ -176,7 +176,7 @@ def resolve_periods(periods: int | str, summary: Mapping[str, Any], integrate: I
 
 
 def classify_run(run: ReferenceRun, classify: ClassifySettings) -> dict[str, Any]:
-    """Instance columns of a reference run (the shared classifier, MODEL.md §7)."""
+    """Instance columns of a reference run (the shared classifier, README, *Statuses and structures*)."""
     summary = classify_instance(
         run.strobe_mode, run.strobe_state, run.window_mapping_labels, run.window_mapping_periods,
         run.stuck_time, run.stick_time, run.impacts, run.friction_work_up, run.friction_work_down,

@@ -1,7 +1,7 @@
 """Global sensitivity of study outputs to the varied parameters (SALib) and regional
 sensitivity of the stuck-prone indicator (Monte-Carlo filtering).
 
-``[sensitivity]`` (INTERFACE.md) makes the study *be* the method's design: Saltelli's
+``[sensitivity]`` (README, *Commands*, `wedgemc report`) makes the study *be* the method's design: Saltelli's
 cross-sampled Sobol' design (``method = "sobol"``) or Morris trajectories (``"morris"``),
 drawn in the unit cube by :mod:`wedgemc.study.sampling` and mapped through the inverse
 CDFs of the ``[vary]`` distributions. This module reads the finished instance table back

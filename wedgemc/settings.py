@@ -12,7 +12,7 @@ from wedgemc.errors import ConfigError, unknown_key_error
 
 @dataclass(frozen=True, kw_only=True)
 class IntegrateSettings:
-    """How long and how finely each instance is integrated (INTERFACE.md ``[integrate]``).
+    """How long and how finely each instance is integrated (README, *Configuration*, ``[integrate]``).
 
     Attributes
     ----------
@@ -25,7 +25,7 @@ class IntegrateSettings:
         step; the step is further refined so that it never exceeds 1/16 of the fastest
         natural period of the instance (needed at very low ``Omega``).
     v_stick_tol
-        Capture tolerance on the post-impact relative velocity (MODEL.md §3), > 0.
+        Capture tolerance on the post-impact relative velocity (README, *Events and transitions*), > 0.
     max_events_per_period
         Event budget per forcing period; exceeding it ends the run as ``unconverged``.
     """
@@ -57,16 +57,16 @@ class IntegrateSettings:
 
 @dataclass(frozen=True, kw_only=True)
 class ClassifySettings:
-    """Attractor classification settings (INTERFACE.md ``[classify]``).
+    """Attractor classification settings (README, *Configuration*, ``[classify]``).
 
     Attributes
     ----------
     max_period
         Largest period (in forcing periods) that is searched for (>= 1).
     periodicity_tol
-        Relative tolerance of the stroboscopic comparison (MODEL.md §7: 1e-6).
+        Relative tolerance of the stroboscopic comparison (README, *Statuses and structures*: 1e-6).
     refine
-        Newton refinement and stability of periodic attractors (issue 5); off by default.
+        Newton refinement and stability of periodic attractors (``wedgemc.orbits``); off by default.
     """
 
     max_period: int = 16

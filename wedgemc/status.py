@@ -14,7 +14,7 @@ __all__ = ["EventKind", "Mode", "Status", "status_label"]
 
 
 class Status(IntEnum):
-    """Outcome of one instance (MODEL.md §7, INTERFACE.md ``status`` column).
+    """Outcome of one instance (README, *Statuses and structures*; the ``status`` column).
 
     Attributes
     ----------
@@ -65,7 +65,7 @@ def status_label(code: int) -> str:
 
 
 class Mode(IntEnum):
-    """Contact mode of the bolster/wedge pair (MODEL.md §1), as stored in stroboscopic records.
+    """Contact mode of the bolster/wedge pair (README, *Forces and modes*), as stored in stroboscopic records.
 
     Attributes
     ----------
@@ -87,12 +87,12 @@ class Mode(IntEnum):
         return self.name.lower()
 
 
-# One-letter event codes of MODEL.md §6 / VALIDATION.md (``code`` column of event tables).
+# One-letter event codes of README, *Events and transitions* (``code`` column of event tables).
 _EVENT_CODES = ("I", "C", "Z", "L", "S")
 
 
 class EventKind(IntEnum):
-    """Kind of a switching event (MODEL.md §6).
+    """Kind of a switching event (README, *Events and transitions*).
 
     Attributes
     ----------

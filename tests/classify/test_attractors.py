@@ -1,4 +1,4 @@
-"""Period detection, status precedence and window statistics on synthetic records (MODEL.md §7)."""
+"""Period detection, status precedence and window statistics on synthetic records (README, *Statuses and structures*)."""
 
 from __future__ import annotations
 

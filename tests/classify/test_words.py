@@ -1,4 +1,4 @@
-"""Canonical strings, families and histograms of mapping words (MODEL.md §7)."""
+"""Canonical strings, families and histograms of mapping words (README, *Statuses and structures*)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from wedgemc.classify import (
     structure_family,
 )
 
-# (application-order word, canonical string, family); from MODEL.md §7 and VALIDATION.md.
+# (application-order word, canonical string, family); from README, *Statuses and structures*, and tests/data.
 EXAMPLES = [
     ([0, 3, 4] + [5] * 20 + [6], "P_{65^20 430}", "P_{65^n 430}"),
     ([0, 1, 2], "P_{210}", "P_{210}"),
@@ -194,7 +194,7 @@ def test_family_of_chatter_words(counts, captures):
 
 
 def _replace_capture_exponents(canonical):
-    """The literal rule of MODEL.md §7 applied to a canonical string (composition order)."""
+    """The literal rule of README, *Statuses and structures* applied to a canonical string (composition order)."""
     tokens = re.findall(r"(\d)(?:\^(\d+))? ?", canonical[3:-1])
     out = []
     for i, (label, exponent) in enumerate(tokens):

@@ -1,4 +1,4 @@
-"""Random instances for the kernel-vs-reference cross-check (issue 6, item 4)."""
+"""Random instances for the kernel-vs-reference cross-check."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ def random_instances(n: int, seed: int) -> pd.DataFrame:
     """Half generic-like, half field-like; wide theta, mu, e, Omega ranges.
 
     Masses, dampings, stiffnesses and loads of the preset are scaled by factors in
-    [0.5, 2]; theta in (0.1, 1.5), mu in (0, 0.7), e in (0, 1), Omega in (0.3, 25) (the
-    ranges of issue 6). Initial state: the static equilibrium.
+    [0.5, 2]; theta in (0.1, 1.5), mu in (0, 0.7), e in (0, 1), Omega in (0.3, 25) (wider
+    than the validation cases of tests/data). Initial state: the static equilibrium.
     """
     rng = np.random.default_rng(seed)
     rows = []

@@ -1,4 +1,4 @@
-"""Kernel against reference on random instances across both parameter sets (issue 6, item 4).
+"""Kernel against reference on random instances across both parameter sets.
 
 At least 300 instances, theta in (0.1, 1.5), mu in (0, 0.7), e in (0, 1), Omega in (0.3, 25):
 status and structure must agree for >= 99 % of them and, for the periodic ones, the

@@ -47,7 +47,7 @@ def test_self_locking_and_stick_coefficients():
     co = Coefficients.from_params(p)
     d_up = 2 * math.sin(p.theta) / (math.sin(p.theta) + p.mu * math.cos(p.theta))
     assert co.stick_up.k == pytest.approx((4 * p.k1 + d_up * p.k2) / (p.m1 + d_up * p.m2))
-    # a_s = a1f + w_s (a2f - a1f) at any common state (MODEL.md §4)
+    # a_s = a1f + w_s (a2f - a1f) at any common state (README, *Forces and modes*)
     x, y, c = 0.03, -0.2, 0.4
     a1f = co.bolster.acceleration(x, y, c)
     a2f = co.wedge.acceleration(x, y, c)

@@ -1,4 +1,4 @@
-"""Tests of the free-flight closed forms (MODEL.md §3) in :mod:`wedgemc.model.segments`."""
+"""Tests of the free-flight closed forms (README, *Forces and modes*) in :mod:`wedgemc.model.segments`."""
 
 from __future__ import annotations
 

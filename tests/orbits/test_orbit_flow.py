@@ -56,7 +56,7 @@ def test_reduced_coordinates_round_trip():
 
 
 def test_label_modes_follow_the_mapping_table():
-    """MODEL.md §6: 0 stuck; 1, 3 up; 2, 6, 7 down; 4, 5 free."""
+    """README, *Mapping labels*: 0 stuck; 1, 3 up; 2, 6, 7 down; 4, 5 free."""
     assert label_mode(0) == (Mode.STUCK, 0)
     assert {label_mode(k) for k in (1, 3)} == {(Mode.STICK, 1)}
     assert {label_mode(k) for k in (2, 6, 7)} == {(Mode.STICK, -1)}

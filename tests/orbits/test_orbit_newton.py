@@ -15,7 +15,7 @@ from wedgemc.orbits.periodic import refine_at, refine_simulated
 
 
 def test_newton_converges_quadratically_on_the_validation_orbit(simulated, refined):
-    """VALIDATION.md case 1 (generic set, Omega = 6, P_5) from a point 3 % off the orbit."""
+    """Validation case G00 (generic set, Omega = 6, P_5) from a point 3 % off the orbit."""
     case, _ = simulated("G00_omega6_P5")
     orbit = refined("G00_omega6_P5")
     scales = np.array([0.25, 1.5, 0.25, 1.5])
@@ -37,7 +37,7 @@ def test_newton_converges_quadratically_on_the_validation_orbit(simulated, refin
 
 
 def test_refined_validation_orbit_reproduces_the_switching_point(refined):
-    """The impact of the refined P_5: t mod T, x1 = x2, y1+, y2+ of VALIDATION.md case 1."""
+    """The impact of the refined P_5: t mod T, x1 = x2, y1+, y2+ of validation case G00 (tests/data/README.md)."""
     orbit = refined("G00_omega6_P5")
     point = orbit.switching_point()
     assert point["event"] == "impact"
@@ -58,7 +58,7 @@ def test_every_periodic_validation_orbit_refines(simulated, refined, case_id):
     assert cyclic_equal(orbit.word, tuple(result.summary["word"]))
     assert orbit.structure == case.row["structure"]
     assert orbit.stable  # they are attractors
-    # Refined events agree with the simulated last period (VALIDATION.md: 1e-7 s).
+    # Refined events agree with the simulated last period (tests/data/README.md: 1e-7 s).
     refined_times = np.sort(orbit.events_frame()["t_mod_T"].to_numpy())
     simulated_times = np.sort(np.mod(result.last_period_events()["t"].to_numpy(), case.params.period))
     distance = np.abs(refined_times[:, None] - simulated_times[None, :]).min(axis=1)

@@ -1,4 +1,4 @@
-"""Multipliers: saltation products against finite differences of the exact flow (issue 5)."""
+"""Multipliers: saltation products against finite differences of the exact flow."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The reference integrator against the shared validation cases (VALIDATION.md)."""
+"""The reference integrator against the validation cases of tests/data (tests/data/README.md)."""
 
 import pytest
 
@@ -16,7 +16,7 @@ def test_reference_reproduces_golden_case(case):
 
 
 def test_dissertation_switching_point_lies_on_the_attractor():
-    """VALIDATION.md case 1: the converged impact repeats the published point to ~1e-8."""
+    """Case G00 (the dissertation's Sec. 5.5 orbit): the converged impact repeats the published point to ~1e-8."""
     case = next(c for c in CASES if c.case_id == "G00_omega6_P5")
     result = simulate(case.params, case.initial, engine="reference", integrate=case.integrate)
     impact = result.last_period_events().iloc[0]

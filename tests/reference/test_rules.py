@@ -1,4 +1,4 @@
-"""Transition rules of MODEL.md §3-§5 in the reference integrator, and its robustness."""
+"""Transition rules of README, *Events and transitions* in the reference integrator, and its robustness."""
 
 import math
 
@@ -54,7 +54,7 @@ def test_capture_carries_the_common_velocity_and_stuck_events_have_zero_velocity
 
 
 def test_self_locking_wedges_never_slide_down():
-    """tan(theta) <= mu: any downward stick becomes STUCK at once (MODEL.md §4)."""
+    """tan(theta) <= mu: any downward stick becomes STUCK at once (README, *Events and transitions*)."""
     p = Parameters.from_preset("generic", Omega=1.35, theta=0.3, mu=0.5)
     assert p.self_locking and math.tan(p.theta) <= p.mu
     result = simulate(p, engine="reference", integrate=SHORT)
@@ -87,7 +87,7 @@ def test_divergence_is_a_status(monkeypatch):
 
 
 def test_initial_impact_state_is_resolved_first():
-    """z = 0 with v < 0 at t0: the impact law acts before anything else (MODEL.md §9)."""
+    """z = 0 with v < 0 at t0: the impact law acts before anything else (README, *Initial states*)."""
     p = Parameters.from_preset("generic")
     state = InitialState(t0=0.0, x1=0.1, y1=-1.0, x2=0.1, y2=0.5)
     run = integrate_reference(p, state, IntegrateSettings(transient_periods=0, record_periods=2))

@@ -23,7 +23,7 @@ EV_COLUMNS = ["t", "phase", "event", "label", "x1", "y1", "x2", "y2", "N", "y1_p
 
 
 def _impact(y1, y2):
-    """Post-impact velocities (spec MODEL.md §3)."""
+    """Post-impact velocities (README, *Events and transitions*)."""
     d = M1 + 2 * M2
     y1p = ((M1 - 2 * M2 * E_RESTITUTION) * y1 + 2 * (1 + E_RESTITUTION) * M2 * y2) / d
     y2p = ((1 + E_RESTITUTION) * M1 * y1 + (2 * M2 - E_RESTITUTION * M1) * y2) / d

@@ -16,7 +16,7 @@ SHORT = {"transient_periods": 20, "record_periods": 8, "steps_per_period": 64}
 @pytest.mark.parametrize("engine", ["reference", "taichi"])
 def test_forced_stick_start_is_used_by_the_study(tmp_path, engine):
     """Generic set from contact with the bolster moving away (y1 = 0.5 > y2 = 0.1): "auto"
-    reads it as separating (MODEL.md §9), "stick" joins the bodies at the momentum-average
+    reads it as separating (README, *Initial states*), "stick" joins the bodies at the momentum-average
     velocity first; the trajectories differ, and each instance matches `simulate`."""
     results = {}
     for mode in ("auto", "stick"):

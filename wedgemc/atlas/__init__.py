@@ -2,7 +2,7 @@
 
 :mod:`wedgemc.atlas.shards` owns the Parquet schema of the instance table and the atomic
 shard writer; :mod:`wedgemc.atlas.aggregate` streams the shards into
-``atlas/atlas.parquet`` (INTERFACE.md "Output folder").
+``atlas/atlas.parquet`` (README, *Commands*, `wedgemc study`).
 """
 
 from wedgemc.atlas.aggregate import (

@@ -1,6 +1,6 @@
 """Out-of-core atlas: the instance shards aggregated onto a grid of 1 to 3 axes.
 
-``atlas/atlas.parquet`` (INTERFACE.md) has one row per grid cell (empty cells included,
+``atlas/atlas.parquet`` (README, *Commands*, `wedgemc study`) has one row per grid cell (empty cells included,
 C order, the first axis slowest) with, per axis ``a``: ``a_bin`` (index), ``a`` (bin
 centre), ``a_low`` and ``a_high`` (edges); then ``count``, ``stuck_prone_fraction``,
 ``mean_stuck_fraction``, ``mean_stick_fraction``, ``mean_n_impacts``,

@@ -50,13 +50,13 @@ def _column_type(name: str) -> pa.DataType:
     return pa.float64()
 
 
-#: Arrow schema of the instance table (INTERFACE.md "Output folder"), in column order.
+#: Arrow schema of the instance table (README, *Python API*), in column order.
 #: Written explicitly so that every shard has the same types whatever pandas infers
 #: (e.g. an all-empty string column, or pandas' own string dtype).
 INSTANCE_SCHEMA: pa.Schema = pa.schema([pa.field(name, _column_type(name), nullable=name in _STRING_COLUMNS)
                                         for name in INSTANCE_TABLE_COLUMNS])
 
-#: Extra columns of ``[classify] refine = true`` (issue 5): Newton refinement and stability
+#: Extra columns of ``[classify] refine = true`` (``wedgemc.study.refinement``): Newton refinement and stability
 #: of periodic rows (``refined`` False and NaN elsewhere); eigenvalues as lists.
 REFINE_FIELDS: tuple[pa.Field, ...] = (
     pa.field("refined", pa.bool_(), nullable=False), pa.field("residual", pa.float64(), nullable=False),

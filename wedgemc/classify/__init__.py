@@ -1,7 +1,7 @@
 """Attractor classification: stroboscopic records -> status, period, word, statistics.
 
 Pure NumPy functions shared by the reference integrator and the Taichi engine
-(MODEL.md §6-§7). ``words`` turns mapping labels into canonical strings; ``attractors``
+(README, *Mapping labels*, *Statuses and structures*). ``words`` turns mapping labels into canonical strings; ``attractors``
 detects the period and builds the instance columns of one record window.
 """
 

@@ -1,13 +1,13 @@
 """Stroboscopic records of one instance -> status, period, word and window statistics.
 
-Implements the record-window rules of MODEL.md §7 and the conventions of VALIDATION.md.
+Implements the record-window rules of README, *Statuses and structures*, and its Conventions.
 Everything here is a pure function of NumPy arrays for **one** instance, so the pure-Python
 reference integrator and the Taichi ensemble engine (which returns fixed-size arrays, one
 row per instance) share exactly the same classification code. The per-row work is a few
 vectorised NumPy operations (period search over all candidate periods at once) plus
 memoised string building; no pandas.
 
-Record window (MODEL.md §7): ``[t_ref, t_ref + R T]``; stroboscopic states
+Record window (README, *Statuses and structures*): ``[t_ref, t_ref + R T]``; stroboscopic states
 ``s_n = (mode, x1, y1, x2, y2)`` at ``t_ref + n T``, ``n = 0 .. R``; forcing period ``n`` is
 ``[t_ref + n T, t_ref + (n + 1) T)``, ``n = 0 .. R - 1``.
 """
@@ -52,7 +52,7 @@ INSTANCE_COLUMNS: tuple[str, ...] = (
     "word",
 )
 
-#: Label of a STUCK mapping (MODEL.md §6); its presence makes a row stuck-prone.
+#: Label of a STUCK mapping (README, *Mapping labels*); its presence makes a row stuck-prone.
 STUCK_LABEL = 0
 #: Structure (and family) of a ``no_motion`` row: the dissertation's "NM".
 NO_MOTION_STRUCTURE = "NM"
@@ -70,9 +70,9 @@ def state_scales(
     pos_range: float | None = None,
     vel_range: float | None = None,
 ) -> tuple[float, float]:
-    """Position and velocity scales of the relative periodicity test (MODEL.md §7).
+    """Position and velocity scales of the relative periodicity test (README, *Statuses and structures*).
 
-    The spec scales positions by the larger of the ranges of ``x1`` and ``x2`` *over the
+    The rule scales positions by the larger of the ranges of ``x1`` and ``x2`` *over the
     window* and velocities by the larger range of ``y1``, ``y2``. Stroboscopic samples alone
     cannot give that range -- for a period-1 orbit they are all the same point, so their
     range is rounding noise -- so the caller passes the ranges of the continuous motion when
@@ -158,7 +158,7 @@ def detect_period(
     pos_scale: float | None = None,
     vel_scale: float | None = None,
 ) -> int:
-    """Smallest stroboscopic period of a record window, or 0 (MODEL.md §7).
+    """Smallest stroboscopic period of a record window, or 0 (README, *Statuses and structures*).
 
     The period is the smallest ``q <= min(max_period, R // 2)`` such that *every* pair
     ``(s_n, s_{n-q})``, ``n = q .. R``, has the same mode and agrees to ``tol`` relative:
@@ -214,7 +214,7 @@ def is_still_converging(
     pos_scale: float | None = None,
     vel_scale: float | None = None,
 ) -> bool:
-    """Whether the last state repeats an earlier one: the ``unconverged`` test (MODEL.md §7).
+    """Whether the last state repeats an earlier one: the ``unconverged`` test (README, *Statuses and structures*).
 
     True when ``s_R`` has the same mode as ``s_{R-q}`` and agrees with it to ``tol`` (same
     scales as :func:`detect_period`) for some ``q <= min(max_period, R)``. Meaningful only
@@ -254,7 +254,7 @@ def attractor_status(
     pos_scale: float | None = None,
     vel_scale: float | None = None,
 ) -> tuple[Status, int]:
-    """Status code and period of one instance, with the precedence of MODEL.md §7.
+    """Status code and period of one instance, with the precedence of README, *Statuses and structures*.
 
     ``diverged`` (flag, or any non-finite stroboscopic state) > ``unconverged`` from an
     event-budget overflow > ``no_motion`` (STUCK for the whole window) > ``periodic``
@@ -272,7 +272,7 @@ def attractor_status(
     status : Status
     period : int
         ``p >= 1`` for ``periodic``, otherwise 0 (``no_motion`` included: the column is
-        "0 unless periodic", INTERFACE.md).
+        "0 unless periodic", README, *Python API*).
     """
     state = np.asarray(strobe_state, dtype=float)
     if diverged or not np.isfinite(state).all():
@@ -336,7 +336,7 @@ def classify_instance(
     pos_range: float | None = None,
     vel_range: float | None = None,
 ) -> dict[str, Any]:
-    """Instance columns of one record window (MODEL.md §7, VALIDATION.md conventions).
+    """Instance columns of one record window (README, *Statuses and structures*).
 
     Parameters
     ----------
@@ -354,7 +354,7 @@ def classify_instance(
     impacts
         ``(R,)`` number of impacts in each forcing period.
     friction_work_up, friction_work_down
-        ``(R,)`` friction work per wedge in each forcing period (J, <= 0), MODEL.md §4.
+        ``(R,)`` friction work per wedge in each forcing period (J, <= 0), README, *Forces and modes*.
     x1_min, x1_max, accel1_min, accel1_max
         Window extremes, passed through (accelerations include one-sided values at
         mapping ends).

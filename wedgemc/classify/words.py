@@ -1,6 +1,6 @@
-"""Mapping words -> canonical strings (MODEL.md §7).
+"""Mapping words -> canonical strings (README, *Statuses and structures*).
 
-A *word* is the cyclic list of mapping labels (MODEL.md §6, single digits 0..7) of one
+A *word* is the cyclic list of mapping labels (README, *Mapping labels*, single digits 0..7) of one
 period of an attractor, in **application order** (the first label acts first). The
 dissertation writes compositions right to left, ``P_{n_k ... n_1 n_0}`` with ``n_0``
 acting first, so the canonical string is written in **composition order**.
@@ -31,7 +31,7 @@ __all__ = [
 
 #: Label of a FREE mapping from impact to impact; its runs are the chatter runs.
 IMPACT_LABEL = 5
-#: Labels that can start at a capture (MODEL.md §7): stuck 0, up 1 or 3, down 6 or 7.
+#: Labels that can start at a capture (README, *Statuses and structures*): stuck 0, up 1 or 3, down 6 or 7.
 CAPTURE_LABELS = frozenset({0, 1, 3, 6, 7})
 
 # Below this length the quadratic "compare every rotation" search runs in C (bytes
@@ -156,7 +156,7 @@ def _canonical_cached(labels: tuple[int, ...]) -> str:
 
 
 def canonical_structure(word: Sequence[int]) -> str:
-    """Canonical string of a cyclic word (MODEL.md §7).
+    """Canonical string of a cyclic word (README, *Statuses and structures*).
 
     Take the lexicographically smallest rotation of the application-order word, reverse
     it into composition order and write each run of one label as ``label^count``
@@ -230,7 +230,7 @@ def _family_cached(labels: tuple[int, ...]) -> str:
 
 
 def structure_family(word: Sequence[int]) -> str:
-    """Structure family of a cyclic word: chatter counts before captures folded (MODEL.md §7).
+    """Structure family of a cyclic word: chatter counts before captures folded (README, *Statuses and structures*).
 
     A *capture run* is a maximal cyclic run of label 5 in the application-order word whose
     next label (cyclically) is a capture label 0, 1, 3, 6 or 7. The family is the
@@ -310,7 +310,7 @@ def parse_structure(structure: str) -> list[int]:
 
 
 def label_histogram(labels: Sequence[int] | Any) -> str:
-    """Histogram of mapping labels in label order, ``{label:count, ...}`` (MODEL.md §7).
+    """Histogram of mapping labels in label order, ``{label:count, ...}`` (README, *Statuses and structures*).
 
     Parameters
     ----------

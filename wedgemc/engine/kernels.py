@@ -1,4 +1,4 @@
-"""The ensemble kernel: one thread integrates one instance, event-exact (MODEL.md §3-§7).
+"""The ensemble kernel: one thread integrates one instance, event-exact (README, *The model*).
 
 It is the reference integrator's algorithm (``wedgemc.reference.integrator``) in Taichi:
 time as (forcing period j, local time s); per period the active mode's segment is
@@ -97,7 +97,7 @@ def anchor_slope(slope: ti.f64, curvature: ti.f64, tolerance: ti.f64) -> ti.f64:
 
 @ti.func
 def zero_velocity_decision(consts: ti.types.ndarray(), i: ti.i32, x: ti.f64, cos_phase: ti.f64) -> ti.i32:
-    """+1 up, -1 down, 0 STUCK at a state with y = 0 (MODEL.md §4; self-locking: never down)."""
+    """+1 up, -1 down, 0 STUCK at a state with y = 0 (README, *Events and transitions*; self-locking: never down)."""
     f_up = acceleration(consts, i, CB["up"], x, 0.0, cos_phase)
     decision = 0
     if f_up > 0.0:
@@ -131,7 +131,7 @@ def contact_normal(consts: ti.types.ndarray(), i: ti.i32, mode: ti.i32, directio
 
 @ti.func
 def stick_label(direction: ti.i32, start_kind: ti.i32, ended_by: ti.i32) -> ti.i32:
-    """Label of a STICK mapping from its direction, start and end (MODEL.md §6)."""
+    """Label of a STICK mapping from its direction, start and end (README, *Mapping labels*)."""
     label = 0
     if direction > 0:
         label = 1
@@ -229,7 +229,7 @@ def integrate_instances(
         extremes[i, 2] = 1e300
         extremes[i, 3] = -1e300
 
-        # ------------------------------------------------------- initial state (§9)
+        # ------------------------------------------- initial state (README, *Initial states*)
         # Read here, applied by the main loop's first iterations (setup = 1, then 2 for an
         # impact at t0), through the same transition block as every later event.
         initial_mode = ti.cast(consts[i, I["initial_mode"]], ti.i32)
@@ -281,7 +281,7 @@ def integrate_instances(
             new_mapping = 0  # 1: a FREE mapping starts from the initial state
             if setup == 2:
                 setup = 0
-                transition = END_IMPACT  # z = 0, v < 0 at t0: the impact happens first (§9)
+                transition = END_IMPACT  # z = 0, v < 0 at t0: the impact happens first (README, *Initial states*)
             elif setup == 1:
                 setup = 0
                 if start_in_contact:

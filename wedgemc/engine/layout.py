@@ -5,7 +5,7 @@ kernels read them by these compile-time indices. Everything that can be derived 
 per instance is derived here, vectorised: the coefficients of the four dynamics
 (:func:`wedgemc.model.coefficients.coefficient_table`), tolerances, the detection step,
 and the one-step propagators of every dynamics, so the kernels' detection loop needs
-no transcendental call per step (TAICHI.md).
+no transcendental call per step.
 """
 
 from __future__ import annotations

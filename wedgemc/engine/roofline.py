@@ -7,7 +7,7 @@ mode: per step the precomputed one-step propagators of the bolster and of the we
 with no event function, no event search, no statistics. It writes the final state of
 every instance, so the loop cannot be optimised away. The ensemble kernel's rate on a
 nearly event-free workload, divided by this kernel's rate, says how close the engine
-comes to the cost of the propagation alone (issue 6, "Targets").
+comes to the cost of the propagation alone (README, *Performance*).
 
 :func:`closed_form_instances` evaluates the exact closed form (``segment_state``, with
 its ``exp``/``sin``/``cos``) of the bolster and the wedges at every detection point

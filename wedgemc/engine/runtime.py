@@ -1,4 +1,4 @@
-"""The one place that starts Taichi (TAICHI.md: ``ti.init`` once per process).
+"""The one place that starts Taichi (``ti.init`` once per process).
 
 Importing wedgemc never starts Taichi; the first engine call does, with ``f64`` as the
 default float, ``fast_math`` off (event location needs IEEE ``sqrt``/``exp``) and the

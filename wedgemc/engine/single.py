@@ -78,7 +78,7 @@ def events_frame(raw: np.ndarray, params: Parameters, initial: InitialState,
 
 
 def mode_after(label: int) -> tuple[Mode, int]:
-    """Mode and direction of the mapping with ``label`` (MODEL.md §6)."""
+    """Mode and direction of the mapping with ``label`` (README, *Mapping labels*)."""
     if label == 0:
         return Mode.STUCK, 0
     if label in (1, 3):

@@ -1,7 +1,7 @@
 """Coefficients of the four linear dynamics, the impact law and the contact forces.
 
 Every mode of the model is a linear oscillator ``x'' + c x' + k x = b + Q cos(Omega t)``
-(MODEL.md §2-§4): the bolster and the wedges in free flight, and the joined bodies
+(README, *Forces and modes*): the bolster and the wedges in free flight, and the joined bodies
 sticking while moving up (``s = +1``) or down (``s = -1``). This module turns
 :class:`~wedgemc.model.params.Parameters` into those coefficients once, so the
 integrators only ever evaluate closed forms.
@@ -33,7 +33,7 @@ class Dynamics(NamedTuple):
 
 @dataclass(frozen=True)
 class Coefficients:
-    """Everything the integrators need from one parameter set (MODEL.md §2-§5).
+    """Everything the integrators need from one parameter set (README, *The model*).
 
     Attributes
     ----------
@@ -45,7 +45,7 @@ class Coefficients:
     weight_up, weight_down
         ``w_s = D_s m2 / M_s`` so that ``a_s = a1f + w_s (a2f - a1f)``.
     impact
-        ``(I11, I12, I21, I22)`` of the impact law (MODEL.md §3).
+        ``(I11, I12, I21, I22)`` of the impact law (README, *Events and transitions*).
     separation
         ``(gx, gy, g0, gq)`` with ``a1f - a2f = gx x + gy y + g0 + gq cos(Omega t)`` at a
         common state ``x1 = x2 = x``, ``y1 = y2 = y``; stick holds while it is < 0.
@@ -108,12 +108,12 @@ class Coefficients:
         return gx * x + gy * y + g0 + gq * cos_phase
 
     def normal_force(self, direction: int, x: float, y: float, cos_phase: float) -> float:
-        """Bolster-wedge normal force N per wedge in STICK/STUCK (MODEL.md §4)."""
+        """Bolster-wedge normal force N per wedge in STICK/STUCK (README, *Forces and modes*)."""
         factor = self.normal_up if direction > 0 else self.normal_down
         return factor * self.separation_value(x, y, cos_phase)
 
     def apply_impact(self, y1: float, y2: float) -> tuple[float, float]:
-        """Post-impact velocities ``(y1+, y2+)`` (MODEL.md §3)."""
+        """Post-impact velocities ``(y1+, y2+)`` (README, *Events and transitions*)."""
         i11, i12, i21, i22 = self.impact
         return i11 * y1 + i12 * y2, i21 * y1 + i22 * y2
 
@@ -137,7 +137,7 @@ class Coefficients:
                       normal: float) -> float:
         """Vertical wall friction force on one wedge (positive up), from the wedge balance.
 
-        ``m2 a = m2 a2f - N sin(theta) + F`` (MODEL.md §4), valid in STICK and STUCK; in
+        ``m2 a = m2 a2f - N sin(theta) + F`` (README, *Forces and modes*), valid in STICK and STUCK; in
         STICK it equals ``-s mu N cos(theta)``.
         """
         p = self.params
@@ -145,7 +145,7 @@ class Coefficients:
 
 
 def coefficient_table(m1, m2, r1, r2, k1, k2, A0, B0, mu, theta, e, Omega, g) -> dict[str, np.ndarray]:
-    """All derived coefficients, element-wise over parameter arrays (MODEL.md §2-§4).
+    """All derived coefficients, element-wise over parameter arrays (README, *Forces and modes*).
 
     The single place where the model's formulas turn into numbers: :class:`Coefficients`
     takes one row of it, the Taichi engine takes whole columns. Keys: ``{bolster, wedge,

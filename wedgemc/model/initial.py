@@ -1,4 +1,4 @@
-"""Initial states (MODEL.md §9): fixed switching points or the static equilibrium."""
+"""Initial states (README, *Initial states*): fixed switching points or the static equilibrium."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ CONTACT_TOL = 1e-12
 class InitialState:
     """State ``(t0, x1, y1, x2, y2)`` at which an integration starts, and how to read it.
 
-    ``mode = "auto"`` reads the state as a switching point (MODEL.md §9); ``"free"`` and
+    ``mode = "auto"`` reads the state as a switching point (README, *Initial states*); ``"free"`` and
     ``"stick"`` force the mode (``"stick"`` requires ``x1 == x2``).
     """
 
@@ -81,7 +81,7 @@ def contact_tolerance(params: Parameters) -> float:
 
 
 def static_equilibrium(params: Parameters) -> InitialState:
-    """Rest at ``t0 = 0`` at the static equilibrium (MODEL.md §9).
+    """Rest at ``t0 = 0`` at the static equilibrium (README, *Initial states*).
 
     The FREE equilibria ``x1 = (B0 - m1 g)/(4 k1)``, ``x2 = -m2 g / k2`` when they do not
     penetrate, otherwise the frictionless contact equilibrium

@@ -1,4 +1,4 @@
-"""Model parameters of the friction-wedge suspension (MODEL.md §1, §8).
+"""Model parameters of the friction-wedge suspension (README, *State and parameters*).
 
 ``Parameters`` is a frozen, validated record of the thirteen physical constants of
 one suspension instance. Construct it with :func:`Parameters.from_preset` or
@@ -20,7 +20,7 @@ PARAMETER_NAMES: tuple[str, ...] = (
     "m1", "m2", "r1", "r2", "k1", "k2", "A0", "B0", "mu", "theta", "e", "Omega", "g",
 )
 
-#: The two reference sets of the dissertation (MODEL.md §8). ``Omega`` of the generic
+#: The two reference sets of the dissertation (README, *State and parameters*). ``Omega`` of the generic
 #: set is the dissertation's Sec. 5.5 value; ``theta`` of the field set is the
 #: industry wedge angle 37.5 deg.
 PRESETS: dict[str, dict[str, float]] = {
@@ -59,7 +59,7 @@ class Parameters:
         Excitation frequency in rad/s (> 0).
     g
         Gravity; 0 by default because displacements are measured from the static
-        equilibrium (MODEL.md §1 [convention]).
+        equilibrium (README, *Conventions*).
     """
 
     m1: float
@@ -99,7 +99,7 @@ class Parameters:
     # ----------------------------------------------------------------- builders
     @classmethod
     def from_preset(cls, preset: str = "generic", **overrides: float) -> "Parameters":
-        """The preset set of MODEL.md §8 with ``overrides`` applied (``theta_deg`` allowed)."""
+        """A preset set (README, *State and parameters*) with ``overrides`` applied (``theta_deg`` allowed)."""
         # isinstance first: a TOML list or inline table is unhashable and would make the
         # dict lookup raise TypeError instead of a ConfigError.
         if not isinstance(preset, str) or preset not in PRESETS:
@@ -157,7 +157,7 @@ class Parameters:
 
     @property
     def self_locking(self) -> bool:
-        """``tan(theta) <= mu``: the wedge cannot slide down (MODEL.md §4)."""
+        """``tan(theta) <= mu``: the wedge cannot slide down (README, *Events and transitions*)."""
         return math.tan(self.theta) <= self.mu
 
 

@@ -1,7 +1,7 @@
 """Exact closed form of one free-flight segment ``x'' + c x' + k x = b + Q cos(phase0 + Omega tau)``.
 
 Between events every body follows a linear oscillator with constant and harmonic forcing
-(MODEL.md §3: "integration is exact between events"). This module evaluates that solution from
+(README, *Forces and modes*: integration is exact between events). This module evaluates that solution from
 ``x(0) = x0``, ``x'(0) = v0`` in *local* time ``tau >= 0``; the caller keeps the absolute time and
 passes the forcing phase ``phase0 = Omega t0``, so short segments late in a long run keep full precision.
 
@@ -17,7 +17,7 @@ The solution is split as ``x = x_b + x_h + u``:
 
 Conditioning: near resonance (``c = 0``, ``k ~ Omega^2``) ``P`` is large and cancels against ``u``, and
 for ``0 < k << c^2`` so does ``b/k``; absolute errors are then ``~eps`` times those large terms. Both
-are properties of this splitting; the parameter sets of MODEL.md §8 (``k`` of order 10, and ``|P|``
+are properties of this splitting; the parameter sets of README, *State and parameters* (``k`` of order 10, and ``|P|``
 bounded by ``|Q| / (c Omega)`` with ``c > 0``) stay far from them.
 """
 
@@ -85,7 +85,7 @@ def _finish(lam, disc, root, mu1, c, k, Omega, x0, v0, beta0, beta1, beta2, Ph, 
 
 
 def _coefficients_scalar(c, k, b, Q, Omega, phase0, x0, v0) -> _Coefficients:
-    """Precompute with ``math`` for one segment (MODEL.md §3)."""
+    """Precompute with ``math`` for one segment (README, *Forces and modes*)."""
     lam = 0.5 * c
     disc = lam * lam - k
     root = math.sqrt(abs(disc))
@@ -167,7 +167,7 @@ def _evaluate(co: _Coefficients, tau: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 class Segment:
-    """Closed form of one free-flight segment (MODEL.md §3).
+    """Closed form of one free-flight segment (README, *Forces and modes*).
 
     Precomputes everything at construction so that each evaluation is cheap.
 
@@ -229,7 +229,7 @@ class Segment:
 
 
 def solve_segment(c, k, b, Q, Omega, phase0, x0, v0, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(x, v, a)`` of ``x'' + c x' + k x = b + Q cos(phase0 + Omega tau)`` (MODEL.md §3).
+    """``(x, v, a)`` of ``x'' + c x' + k x = b + Q cos(phase0 + Omega tau)`` (README, *Forces and modes*).
 
     All arguments broadcast as float64 arrays, so coefficient arrays (many segments at once) are
     vectorised as well as ``tau``. Agrees with :meth:`Segment.state` element by element.

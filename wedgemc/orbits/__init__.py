@@ -1,8 +1,8 @@
-"""Periodic orbits: exact flow map, Newton refinement, multipliers, continuation (issue 5).
+"""Periodic orbits: exact flow map, Newton refinement, multipliers, continuation.
 
 The dissertation's "analytical prediction": a periodic attractor found by simulation is a
 fixed point of the p-fold stroboscopic map ``P^p`` of the exact piecewise solution
-(MODEL.md §3-§7). This package refines it to machine precision, computes its Floquet
+(README, *The model*). This package refines it to machine precision, computes its Floquet
 multipliers and follows it along a parameter.
 
 Modules

@@ -4,7 +4,7 @@ Wiring into the CLI (``wedgemc/cli.py``):
 
 * ``orbit --refine``: after ``run_orbit_command`` returns ``result``, call
   ``result.extra.update(refine_orbit(result))``; :meth:`OrbitResult.to_json_dict` then
-  carries the INTERFACE.md fields (``refined``, ``residual``, ``newton_iterations``,
+  carries the README fields (``refined``, ``residual``, ``newton_iterations``,
   ``eig_abs_max``, ``eigenvalues``, ``stable``) in ``--json``, and
   :func:`format_refinement` gives the lines of the human summary.
 * ``continue CONFIG.toml [--parameter NAME] [--output DIR] [--check] [--quiet] [--json]``:
@@ -36,7 +36,7 @@ from wedgemc.orbits.periodic import RefinedOrbit, refine_simulated
 __all__ = ["REFINE_FIELDS", "continuation_json", "format_continuation", "format_refinement", "instance_columns",
            "refine_fields", "refine_instance", "refine_orbit", "run_continue_command"]
 
-#: The ``--refine`` fields of ``wedgemc orbit --json`` (INTERFACE.md), in order.
+#: The ``--refine`` fields of ``wedgemc orbit --json`` (README, *Commands*), in order.
 REFINE_FIELDS = ("refined", "residual", "newton_iterations", "eig_abs_max", "eigenvalues", "stable")
 
 

@@ -1,7 +1,7 @@
 """Natural continuation of a refined periodic orbit along one parameter, with bifurcations.
 
 :func:`continue_orbit` follows a periodic orbit over a grid of values of one model
-parameter (MODEL.md §1), in both directions from a starting value:
+parameter (README, *State and parameters*), in both directions from a starting value:
 
 1. At the starting value the attractor is simulated (:func:`wedgemc.simulate`) and refined
    (:func:`~wedgemc.orbits.periodic.refine_simulated`).
@@ -53,7 +53,7 @@ FOLD_TOL = 0.1
 LOCATE_TOL = 1e-5
 #: Imaginary part (relative to the modulus) above which a critical multiplier is complex.
 COMPLEX_TOL = 1e-7
-#: Labels that belong to STICK mappings (MODEL.md §6).
+#: Labels that belong to STICK mappings (README, *Mapping labels*).
 STICK_LABELS = (1, 2, 3, 6, 7)
 
 #: Columns of the branch table, in order.
@@ -264,7 +264,7 @@ def continue_orbit(params: Parameters, parameter: str, values: Sequence[float], 
     params
         Base parameters (every other parameter stays at its value here).
     parameter
-        A model parameter name (MODEL.md §1), e.g. ``"Omega"`` or ``"theta"``.
+        A model parameter name (README, *State and parameters*), e.g. ``"Omega"`` or ``"theta"``.
     values
         The grid (sorted and de-duplicated here).
     start_value

@@ -1,7 +1,7 @@
 """Branch figure of a continuation: switching phase and largest |multiplier| along the parameter.
 
 Top panel: the forcing phase ``mod(Omega t, 2 pi)`` of the first switching event after the
-section of every refined point (MODEL.md §6), one colour per branch, filled markers where
+section of every refined point (README, *Events and transitions*), one colour per branch, filled markers where
 the orbit is stable and open ones where it is not. Bottom panel: ``max |lambda|`` with the
 stability boundary ``|lambda| = 1``. Located bifurcations are marked in both panels and
 named in the legend. Drawn with the shared style of :mod:`wedgemc.report.style`.

@@ -1,15 +1,15 @@
 """Exact flow map from an arbitrary state: the building block of refinement and stability.
 
-:func:`flow` integrates the model (MODEL.md §3-§6) from a state given in any mode --
+:func:`flow` integrates the model (README, *The model*) from a state given in any mode --
 FREE ``(x1, y1, x2, y2)``, STICK ``(x, y)`` with its direction, STUCK ``(x)`` -- at any
 time, for a whole number of forcing periods, and returns the final state, the mapping
-labels traversed (the word, MODEL.md §7) and a log of every switching event with the
+labels traversed (the word, README, *Statuses and structures*) and a log of every switching event with the
 states just before and just after it (the input of the saltation matrices of
 :mod:`wedgemc.orbits.stability`).
 
 It drives :class:`~wedgemc.reference.integrator.ReferenceIntegrator` unchanged: a subclass
 replaces only how the run starts (the state is taken as given, never re-read as a
-switching point, MODEL.md §9), how the periods are looped (no transient, no record
+switching point, README, *Initial states*), how the periods are looped (no transient, no record
 window bookkeeping that is not needed) and wraps the four transition methods to log the
 switches. Window statistics (extremes, friction work) are switched off: a flow
 evaluation is done many times per Newton iteration and needs none of them.
@@ -18,7 +18,7 @@ Time. A flow is anchored at a *section time* ``t_s``; the integrator keeps time 
 (period index j, local time s) with ``t = t_s + j T + s``, so the forcing phase is
 ``Omega t_s + Omega s`` whatever j. A flow starts at local time ``start_offset`` of period
 0 and ends at ``t_s + periods T`` -- on the section again, which is what the stroboscopic
-map ``P^p`` needs (MODEL.md §7: states at ``t_ref + n T``).
+map ``P^p`` needs (README, *Statuses and structures*: states at ``t_ref + n T``).
 
 Reduced coordinates. Contact collapses dimensions (the dissertation's structural zeros):
 a STICK state is ``(x, y)`` with ``x1 = x2 = x``, ``y1 = y2 = y``, a STUCK state is ``(x)``
@@ -50,7 +50,7 @@ def reduced_dimension(mode: Mode) -> int:
 
 
 def label_mode(label: int) -> tuple[Mode, int]:
-    """Mode and direction of the mapping with ``label`` (MODEL.md §6 table).
+    """Mode and direction of the mapping with ``label`` (README, *Mapping labels* table).
 
     0 is STUCK; 1 and 3 are STICK moving up; 2, 6 and 7 STICK moving down; 4 and 5 FREE.
     """
@@ -67,7 +67,7 @@ def label_mode(label: int) -> tuple[Mode, int]:
 
 @dataclass(frozen=True)
 class FlowState:
-    """A state of the model in one mode (MODEL.md §1).
+    """A state of the model in one mode (README, *State and parameters*).
 
     Attributes
     ----------
@@ -119,7 +119,7 @@ class FlowState:
 
 @dataclass(frozen=True)
 class Switch:
-    """One switching event of a flow, with the states on both sides (MODEL.md §6).
+    """One switching event of a flow, with the states on both sides (README, *Events and transitions*).
 
     ``before`` carries the pre-impact velocities at an impact; an impact that ends in a
     capture is *one* switch from FREE to STICK/STUCK (the impact law and the joining are
@@ -152,7 +152,7 @@ class FlowResult:
     switches
         Every switching event in time order (:class:`Switch`).
     events
-        The integrator's event records (INTERFACE.md event fields; impact velocities
+        The integrator's event records (the event fields of README, *Commands*, `wedgemc orbit`; impact velocities
         post-impact, with ``y1_pre``/``y2_pre``).
     section_time, start_offset, periods
         The arguments of :func:`flow`.
@@ -206,7 +206,7 @@ class FlowIntegrator(ReferenceIntegrator):
         self.switches: list[Switch] = []
         self.logging = True
 
-    # -- start from the state as given (no MODEL.md §9 reading) -----------------
+    # -- start from the state as given (not read as in README, *Initial states*) -----------------
     def start(self) -> None:
         st = self.start_state
         self.mode, self.direction = Mode(st.mode), int(st.direction)
@@ -288,10 +288,10 @@ def flow(params: Parameters, state: FlowState, periods: int = 1, *, section_time
     Parameters
     ----------
     params
-        Model parameters (MODEL.md §1).
+        Model parameters (README, *State and parameters*).
     state
         The state at the start, in its mode (a STICK state needs its direction; it must
-        satisfy the stick condition, MODEL.md §4, as a state on an orbit does).
+        satisfy the stick condition, README, *Forces and modes*, as a state on an orbit does).
     periods
         Forcing periods (>= 1); with ``start_offset = 0`` the flow lasts ``periods T``: it
         is the ``periods``-fold stroboscopic map of the section ``section_time + n T``.

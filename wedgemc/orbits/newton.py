@@ -1,6 +1,6 @@
 """Newton refinement of a periodic orbit: fixed point of the p-fold stroboscopic map.
 
-A periodic attractor of period ``p`` with word ``W`` (MODEL.md §7) is a fixed point of
+A periodic attractor of period ``p`` with word ``W`` (README, *Statuses and structures*) is a fixed point of
 ``P^p``, the map that takes a state on the section ``t_s + n T`` to the state ``p`` forcing
 periods later (:func:`~wedgemc.orbits.flow.flow`). :func:`newton_fixed_point` solves
 
@@ -15,7 +15,7 @@ the word (and the section mode) of the starting point exactly: an iterate that c
 stops the iteration, and convergence is refused with the old and new words reported.
 
 Residual. ``max_i |G_i| / scale_i`` with the problem scales of
-:func:`~wedgemc.orbits.stability.state_scales` (length and velocity scales of MODEL.md §8
+:func:`~wedgemc.orbits.stability.state_scales` (length and velocity scales of README, *State and parameters*
 sets): a dimensionless relative residual. Converged when it is <= ``tol`` (default
 ``1e-12``); the event times are located to ~1e-15 s, so long chatter sequences can leave a
 noise floor a little above that, which is accepted (``converged``, with the residual
@@ -101,7 +101,7 @@ class NewtonResult:
 
 
 def cyclic_equal(a: tuple[int, ...], b: tuple[int, ...]) -> bool:
-    """Whether two words are rotations of each other (words are cyclic, MODEL.md §7)."""
+    """Whether two words are rotations of each other (words are cyclic, README, *Statuses and structures*)."""
     a, b = tuple(a), tuple(b)
     if len(a) != len(b):
         return False
@@ -254,8 +254,8 @@ def guess_from_event(params: Parameters, event: dict, t0: float, section_offset:
     Parameters
     ----------
     event
-        One row of an events table (INTERFACE.md fields ``t, label, x1, y1, x2, y2``): the
-        state just after the event, whose mode follows from the label (MODEL.md §6).
+        One row of an events table (fields ``t, label, x1, y1, x2, y2`` of README, *Commands*): the
+        state just after the event, whose mode follows from the label (README, *Mapping labels*).
     t0
         The time origin the section offset refers to (the instance's ``t0``).
 

@@ -45,7 +45,7 @@ class RefinedOrbit:
     period
         ``p`` (forcing periods).
     converged
-        Newton converged with the word kept (the INTERFACE.md ``refined`` field).
+        Newton converged with the word kept (the ``refined`` field of ``wedgemc orbit --refine``).
     reason
         Why not, when not converged (empty otherwise).
     newton
@@ -88,7 +88,7 @@ class RefinedOrbit:
 
     @property
     def structure(self) -> str:
-        """Canonical structure string of the word (MODEL.md §7)."""
+        """Canonical structure string of the word (README, *Statuses and structures*)."""
         return canonical_structure(self.word) if self.word else ""
 
     @property
@@ -123,7 +123,7 @@ class RefinedOrbit:
     def switching_point(self) -> dict[str, Any]:
         """The first switching event after the section: ``t_mod_T``, ``phase``, ``event``, state.
 
-        ``phase`` is ``mod(Omega t, 2 pi)`` as in the event tables (INTERFACE.md). All
+        ``phase`` is ``mod(Omega t, 2 pi)`` as in the event tables (README, *Commands*). All
         values are NaN (event ``""``) when the orbit has no event.
         """
         frame = self.events_frame()

@@ -4,8 +4,8 @@ Two independent constructions of ``D P^p`` at a state, both in the reduced coord
 of the section's mode (:class:`~wedgemc.orbits.flow.FlowState`):
 
 * :func:`saltation_monodromy` -- the product, in time order, of the exact state-transition
-  matrices of the closed-form segments (MODEL.md §3-§5) and of one saltation matrix per
-  switching event (MODEL.md §6). One flow evaluation gives the Jacobian.
+  matrices of the closed-form segments (README, *Events and transitions*) and of one saltation matrix per
+  switching event (README, *Events and transitions*). One flow evaluation gives the Jacobian.
 * :func:`finite_difference_jacobian` -- central differences of the exact flow
   (:func:`~wedgemc.orbits.flow.flow`), the check.
 
@@ -28,7 +28,7 @@ surface). The events and their ``(h, R)``:
 =====================  =======================  =====================================================
 event                  surface ``h``            reset ``R``
 =====================  =======================  =====================================================
-impact                 ``x1 - x2`` (FREE)       impact law ``y+ = I y-`` (MODEL.md §3)
+impact                 ``x1 - x2`` (FREE)       impact law ``y+ = I y-`` (README, *Events and transitions*)
 impact + capture       ``x1 - x2``              ``(x1, (m1 y1 + 2 m2 y2)/(m1 + 2 m2))`` into STICK;
                                                 velocity row 0 when the common velocity is set to 0
                                                 (below ``v_stick_tol`` or self-locking); ``(x1)`` into STUCK
@@ -96,7 +96,7 @@ class StabilityResult:
     eig_abs_max
         Largest modulus.
     stable
-        ``eig_abs_max < 1`` (MODEL.md: asymptotically stable fixed point of ``P^p``).
+        ``eig_abs_max < 1`` (asymptotically stable fixed point of ``P^p``).
     method
         ``"saltation"`` or ``"finite_difference"``.
     """

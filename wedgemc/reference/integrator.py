@@ -1,11 +1,11 @@
-"""Event-driven reference integrator: the executable form of MODEL.md.
+"""Event-driven reference integrator: the executable form of README's *The model*.
 
 Clarity first. One instance is integrated forcing period by forcing period. Inside a
 period the active mode's closed-form segment (``wedgemc.model.segments``) is evaluated
 on a detection grid; every step is searched for the mode's events (impact in FREE;
 zero velocity and separation in STICK) by :func:`~wedgemc.reference.roots.first_downward_crossing`,
 and STUCK releases are solved analytically. At each event the transition rules of
-MODEL.md §3-§5 pick the next mode, and a new segment is anchored at the event state,
+README, *Events and transitions*, pick the next mode, and a new segment is anchored at the event state,
 so integration is exact between events and no error accumulates.
 
 Time is kept as (period index j, local time s in [0, T)) with ``t = t0 + j T + s``: the
@@ -134,7 +134,7 @@ class ReferenceIntegrator:
         return len(self.run.mappings) - 1
 
     def close_stick_mapping(self, ended_by: EventKind) -> None:
-        """Give the STICK mapping that just ended its label (MODEL.md §6)."""
+        """Give the STICK mapping that just ended its label (README, *Mapping labels*)."""
         mapping = self.current_mapping()
         if mapping.mode != Mode.STICK or mapping.label != LABEL_PENDING:
             return
@@ -179,7 +179,7 @@ class ReferenceIntegrator:
 
     # ------------------------------------------------------------- transitions
     def zero_velocity_decision(self, x: float) -> int:
-        """+1 (move up), -1 (move down) or 0 (STUCK) at a state with y = 0 (MODEL.md §4)."""
+        """+1 (move up), -1 (move down) or 0 (STUCK) at a state with y = 0 (README, *Events and transitions*)."""
         f_up, f_down = self.co.zero_velocity_accelerations(x, math.cos(self.phase()))
         if f_up > 0.0:
             return +1
@@ -193,7 +193,7 @@ class ReferenceIntegrator:
         if abs(y) < self.tol_v:
             decision, y = self.zero_velocity_decision(x), 0.0
         elif y < 0.0 and self.co.self_locking:
-            # Self-locking wedges cannot slide down: stuck at once (MODEL.md §4).
+            # Self-locking wedges cannot slide down: stuck at once (README, *Events and transitions*).
             decision, y = self.zero_velocity_decision(x), 0.0
         else:
             decision = 1 if y > 0.0 else -1
@@ -213,7 +213,7 @@ class ReferenceIntegrator:
         return 0.0
 
     def impact(self) -> None:
-        """Impact law, then capture if the rebound is below ``v_stick_tol`` (MODEL.md §3)."""
+        """Impact law, then capture if the rebound is below ``v_stick_tol`` (README, *Events and transitions*)."""
         y1_pre, y2_pre = self.y1, self.y2
         y1, y2 = self.co.apply_impact(y1_pre, y2_pre)
         x = self.x1
@@ -254,7 +254,7 @@ class ReferenceIntegrator:
         self.record_event(EventKind.RELEASE, index, self.contact_normal())
 
     def start(self) -> None:
-        """Read the initial state (MODEL.md §9)."""
+        """Read the initial state (README, *Initial states*)."""
         init = self.initial
         self.x1, self.y1, self.x2, self.y2 = init.x1, init.y1, init.x2, init.y2
         z, v = init.x1 - init.x2, init.y1 - init.y2
@@ -467,7 +467,7 @@ class ReferenceIntegrator:
 
     def accumulate_stick(self, joined: Segment, phase0: float, direction: int, taus: np.ndarray,
                          tau_end: float) -> None:
-        """Stick time and friction work per wedge ``-mu cos(theta) * int N |y| dt`` (MODEL.md §4)."""
+        """Stick time and friction work per wedge ``-mu cos(theta) * int N |y| dt`` (README, *Events and transitions*)."""
         n = self.window_index
         self.run.stick_time[n] += tau_end
         points = np.append(taus[taus < tau_end], tau_end)
@@ -487,7 +487,7 @@ class ReferenceIntegrator:
 
     # ------------------------------------------------------------------ STUCK
     def advance_stuck(self) -> None:
-        """Analytic STUCK phase: wait for a release or for N to vanish (MODEL.md §5)."""
+        """Analytic STUCK phase: wait for a release or for N to vanish (README, *Events and transitions*)."""
         s_anchor, x, phase_now = self.s, self.x1, self.phase()
         co = self.co
         up = co.stick_up
@@ -525,7 +525,7 @@ def integrate_reference(params: Parameters, initial: InitialState, settings: Int
     Parameters
     ----------
     params, initial
-        The instance (MODEL.md §1, §9).
+        The instance (README, *State and parameters* and *Initial states*).
     settings
         ``[integrate]`` settings (defaults when ``None``).
     keep_pieces_from

@@ -17,7 +17,7 @@ LABEL_PENDING = -1
 
 @dataclass
 class MappingRecord:
-    """One mapping (segment between two events, MODEL.md §6).
+    """One mapping (segment between two events, README, *Mapping labels*).
 
     ``label`` is set when the mapping starts (FREE: 4 or 5; STUCK: 0) or, for STICK,
     when it ends (1/3 up; 2/6/7 down), since the label depends on how it ends.
@@ -118,7 +118,7 @@ class ReferenceRun:
 
     @property
     def stuck_whole_window(self) -> bool:
-        """STUCK at t_ref and no event in the window (MODEL.md §5 ``no_motion``)."""
+        """STUCK at t_ref and no event in the window (``no_motion``, README, *Statuses and structures*)."""
         return (
             int(self.strobe_mode[0]) == Mode.STUCK
             and len(self._window_mappings()) == 0

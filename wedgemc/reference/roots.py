@@ -1,4 +1,4 @@
-"""Event location helpers of the reference integrator (MODEL.md §3-§5).
+"""Event location helpers of the reference integrator (README, *Events and transitions*).
 
 Every event of the model is a directed zero crossing of a smooth function along a
 closed-form segment. The reference integrator scans a detection grid and hands each
@@ -96,7 +96,7 @@ def next_cosine_crossing(constant: float, amplitude: float, phase_now: float, om
 
     ``upward`` selects crossings from below to above (else from above to below). Returns
     0 when the function is already on the far side of zero (the crossing is due now) and
-    ``inf`` when it never crosses. Used for the analytic stuck release (MODEL.md §5).
+    ``inf`` when it never crosses. Used for the analytic stuck release (README, *Events and transitions*).
     """
     sign = 1.0 if upward else -1.0
     c, q = sign * constant, sign * amplitude  # now always an upward crossing of c + q cos

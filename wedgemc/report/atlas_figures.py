@@ -35,7 +35,7 @@ from wedgemc.report import style
 
 __all__ = ["plot_atlas_quantity", "plot_structure_map", "QUANTITIES", "INDUSTRY_THETA_DEG"]
 
-#: The wedge angle of today's freight trucks (MODEL.md §8), marked on theta axes.
+#: The wedge angle of today's freight trucks (README, *State and parameters*), marked on theta axes.
 INDUSTRY_THETA_DEG = 37.5
 #: Small multiples of a 3-axis atlas: at most this many slices of the third axis.
 MAX_PANELS = 12

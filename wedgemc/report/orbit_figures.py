@@ -1,4 +1,4 @@
-"""Figures of one orbit (`wedgemc orbit`, spec INTERFACE.md): histories, phase planes,
+"""Figures of one orbit (`wedgemc orbit`, README, *Commands*): histories, phase planes,
 friction loop.
 
 Inputs are the integrator's tables:
@@ -11,7 +11,7 @@ Inputs are the integrator's tables:
 ``events``
     one row per switching event: ``t``, ``phase``, ``event`` (``impact``, ``capture``,
     ``zero_velocity``, ``release``, ``separation``), ``label``, ``x1 y1 x2 y2``, ``N``,
-    ``y1_pre``, ``y2_pre`` (spec MODEL.md §6). May be empty.
+    ``y1_pre``, ``y2_pre`` (README, *Conventions*). May be empty.
 ``info``
     ``{"title": str, "units": "SI" | "dimensionless"}``.
 
@@ -205,8 +205,8 @@ def plot_histories(
     """Time histories of displacement, velocity, acceleration and normal force.
 
     Four stacked panels sharing the time axis: ``x1`` and ``x2``; ``y1`` and ``y2``;
-    ``a1`` and ``a2``; the bolster-wedge normal force ``N`` per wedge (spec MODEL.md
-    §4). STICK and STUCK intervals (contiguous runs of ``mode``) are shaded in their
+    ``a1`` and ``a2``; the bolster-wedge normal force ``N`` per wedge (README,
+    *The model*, Forces and modes). STICK and STUCK intervals (contiguous runs of ``mode``) are shaded in their
     mode colours, impacts are marked on the displacement curve and as ticks along the
     bottom of every panel, thin vertical lines mark the start of each forcing period.
 
@@ -385,7 +385,7 @@ def plot_friction_loop(
 
     The curve is coloured by mode; friction is zero in FREE flight, follows
     ``mu N cos(theta)`` opposing the motion in STICK and is the holding force in
-    STUCK (spec MODEL.md §4-5). Arrows on each run show the direction of travel.
+    STUCK (README, *Forces and modes*). Arrows on each run show the direction of travel.
 
     Parameters
     ----------

@@ -5,8 +5,8 @@ Every figure is a :class:`matplotlib.figure.Figure` drawn on its own
 ``matplotlib.pyplot``, the global backend or ``rcParams``, so figures can be built
 from several threads at once and a user's interactive session is left alone.
 
-Colours are fixed per motion mode (FREE / STICK / STUCK, spec MODEL.md §1) and per
-switching event (spec MODEL.md §6), so the same thing has the same colour in every
+Colours are fixed per motion mode (FREE / STICK / STUCK, README, *Forces and modes*) and per
+switching event (README, *Events and transitions*), so the same thing has the same colour in every
 figure of a report. The palette is colour-blind safe (Okabe-Ito / Tol).
 """
 
@@ -52,7 +52,7 @@ JUMP_STYLE: dict[str, object] = {"color": "#8C8C8C", "linewidth": 0.8, "linestyl
 #: Style of the lines marking the start of each forcing period.
 PERIOD_STYLE: dict[str, object] = {"color": "#B0B0B0", "linewidth": 0.7, "linestyle": "-"}
 
-#: Marker style of each switching event kind (spec MODEL.md §6, INTERFACE.md `wedgemc orbit`).
+#: Marker style of each switching event kind (README, *Events and transitions*; *Commands*, `wedgemc orbit`).
 EVENT_STYLES: dict[str, dict[str, object]] = {
     "impact": {"marker": "o", "color": "#332288", "label": "impact"},
     "capture": {"marker": "s", "color": "#117733", "label": "capture"},
@@ -206,7 +206,7 @@ def _word_mathtext(inner: str) -> str | None:
 
 
 def structure_mathtext(structure: str) -> str:
-    """Render a mapping-structure string as matplotlib text (spec MODEL.md §7).
+    """Render a mapping-structure string as matplotlib text (README, *Statuses and structures*).
 
     The canonical notation writes runs of one label as ``label^count`` followed by a
     space (``P_{65^20 430}``) and chatter families with ``n`` (``P_{65^n 43020}``).
@@ -299,7 +299,7 @@ def text_color_on(color: str) -> str:
 
 
 def family_is_stuck_prone(family: str) -> bool:
-    """Whether a structure family has a STUCK mapping (label 0) or is ``NM`` (spec §7)."""
+    """Whether a structure family has a STUCK mapping (label 0) or is ``NM`` (README, *Statuses and structures*)."""
     family = str(family)
     if family == "NM":
         return True

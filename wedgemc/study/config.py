@@ -1,10 +1,10 @@
-"""Study configuration: TOML -> validated, frozen :class:`StudyConfig` (INTERFACE.md "Study config").
+"""Study configuration: TOML -> validated, frozen :class:`StudyConfig` (README, *Configuration*).
 
 The whole config is checked before anything runs; every problem is a
 :class:`wedgemc.errors.ConfigError` whose message names the dotted key, the value that
 arrived and what is allowed (unknown keys and tables get the nearest valid name).
 
-Rules where INTERFACE.md is silent (all enforced here):
+Rules beyond README's *Configuration* table (all enforced here):
 
 * A parameter both in ``[model]`` and ``[vary]`` is allowed: ``[vary]`` wins per instance,
   the ``[model]`` value is the base (used e.g. for the static equilibrium and by ``orbit``).
@@ -17,7 +17,7 @@ Rules where INTERFACE.md is silent (all enforced here):
 * ``sampler = "table"`` takes the instances from a file: ``[vary]`` is not allowed, atlas axes
   may be any instance column, ``study.instances`` (optional) limits the study to the first rows.
 * Varied ``x1_0`` / ``x2_0`` whose bounded ranges allow ``z = x1 - x2 < 0`` are rejected
-  (penetration, MODEL.md §9), as is ``[initial] mode = "stick"`` with a varied position.
+  (penetration, README, *Initial states*), as is ``[initial] mode = "stick"`` with a varied position.
 * :meth:`StudyConfig.sha256` identifies *what* a study computes (used for ``--resume``), so it
   leaves out :data:`HASH_EXCLUDED` (where the output goes and how the work is distributed).
 """
@@ -46,7 +46,7 @@ from wedgemc.study.config_sections import (
 from wedgemc.study.config_types import check_table, dumps_toml, toml_type
 from wedgemc.study.config_vary import VarySpec
 
-#: Top-level tables of a study config, in the order of INTERFACE.md.
+#: Top-level tables of a study config, in the order of README's *Configuration* table.
 TABLES: tuple[str, ...] = ("study", "model", "vary", "initial", "integrate", "classify",
                            "atlas", "sensitivity", "report", "output", "execution")
 
@@ -64,7 +64,7 @@ HASH_EXCLUDED: tuple[tuple[str, str], ...] = (
     ("execution", "cpu_threads"), ("execution", "on_shard_error"),
 )
 
-#: Model parameters that move the static equilibrium (MODEL.md §9).
+#: Model parameters that move the static equilibrium (README, *Initial states*).
 _EQUILIBRIUM_PARAMETERS = frozenset({"m1", "m2", "k1", "k2", "B0", "g"})
 
 
@@ -174,7 +174,7 @@ class StudyConfig:
             value = list(spec.values) if key == "values" else getattr(spec, key)
             raise ConfigError(f"{spec.table}.{key}", value, f"a range with x2_0 <= x1_0 in every instance: "
                               f"the smallest z = x1 - x2 is {z_min:.6g} < 0, the bolster would penetrate "
-                              "the wedges (MODEL.md §9)")
+                              "the wedges (README, *Initial states*)")
 
     def _check_atlas(self) -> None:
         if self.atlas is None or self.study.sampler == "table":

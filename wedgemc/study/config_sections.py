@@ -1,4 +1,4 @@
-"""The tables of a study config that are not model parameters (INTERFACE.md "Study config").
+"""The tables of a study config that are not model parameters (README, *Configuration*).
 
 Each table is a frozen, keyword-only dataclass that validates itself at construction, so an
 invalid section cannot exist; ``from_table`` builds one from the raw TOML table and rejects

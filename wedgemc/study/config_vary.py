@@ -1,7 +1,7 @@
 """``[vary.NAME]`` tables: one randomised (or grid) model parameter or initial value.
 
 A :class:`VarySpec` is validated at construction against the *domain* of its parameter
-(MODEL.md §1): a range that could produce an invalid instance is a config error, caught
+(README, *State and parameters*): a range that could produce an invalid instance is a config error, caught
 before anything runs, instead of thousands of failed instances later.
 """
 

@@ -1,6 +1,6 @@
 """The study folder's state: ``manifest.json``, and opening a folder for a fresh, resumed or forced run.
 
-``manifest.json`` (INTERFACE.md "Output folder") is the study's ledger: the resolved
+``manifest.json`` (README, *Commands*, `wedgemc study`) is the study's ledger: the resolved
 config and its SHA-256, the versions that computed it, the seed, start and end times,
 counts per status, and every finished shard with its instance range and row count
 (failed shards with their error). It is rewritten atomically after every shard, so at

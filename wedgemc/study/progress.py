@@ -1,6 +1,6 @@
 """A dependency-free progress bar for long studies: instances/s and ETA on stderr.
 
-INTERFACE.md: progress is shown on long work, off when stderr is not a terminal or with
+Progress is shown on long work, off when stderr is not a terminal or with
 ``--quiet``. The bar redraws at most ten times a second (a study can finish thousands of
 instances per second; redrawing per update would cost more than the work).
 """

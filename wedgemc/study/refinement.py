@@ -1,4 +1,4 @@
-"""``[classify] refine = true``: Newton refinement and stability columns for a study (issue 5).
+"""``[classify] refine = true``: Newton refinement and stability columns for a study.
 
 Every periodic row of a shard is refined to machine precision by
 :mod:`wedgemc.orbits` (the exact flow of the reference integrator) and gets its

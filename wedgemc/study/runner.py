@@ -1,6 +1,6 @@
 """``run_study``: config -> samples -> engine -> classifier -> Parquet shards -> atlas.
 
-The pipeline of ARCHITECTURE.md, made safe to run for hours:
+The pipeline, made safe to run for hours:
 
 1. The whole config and every sampled instance are validated before anything is
    written (:func:`wedgemc.study.sampling.validate_samples`).
@@ -200,7 +200,7 @@ def compute_shard(config: StudyConfig, folder: Path, shard: ShardRange, *, engin
 def run_study(config: StudyConfig | str | Path, output: str | Path | None = None, resume: bool = False,
               force: bool = False, engine: str | None = None, progress: ProgressArgument = None,
               quiet: bool = False) -> StudySummary:
-    """Run a study end to end (INTERFACE.md ``wedgemc study``, Python API).
+    """Run a study end to end (README, *Commands*, ``wedgemc study``; *Python API*).
 
     Parameters
     ----------

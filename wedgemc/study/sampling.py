@@ -1,6 +1,6 @@
 """Seeded sampling of study instances: ``(config, start, stop)`` -> rows ``start .. stop-1``.
 
-Reproducibility rule (issue 3): an instance's values depend on the config, the seed and
+Reproducibility rule (README, *Commands*, `wedgemc study`): an instance's values depend on the config, the seed and
 its *instance index* only, never on how the study is cut into shards, so any batch size,
 backend or worker count gives the same rows. Each sampler honours it differently:
 
@@ -29,11 +29,11 @@ backend or worker count gives the same rows. Each sampler honours it differently
 
 Every distribution is applied as the inverse CDF of a uniform number in (0, 1), so the
 quasi-random samplers work for all of them: ``uniform``, ``loguniform`` (uniform in log),
-``normal`` (truncated to the parameter's domain, MODEL.md §1 — the rejection sampling the
+``normal`` (truncated to the parameter's domain, README, *State and parameters* — the rejection sampling the
 config promises, done exactly) and ``choice`` (equal weight per listed value).
 
 Initial values come from ``[vary]``, else from ``[initial]``, else from each instance's
-static equilibrium (MODEL.md §9, vectorised here, bit-identical to
+static equilibrium (README, *Initial states*, vectorised here, bit-identical to
 :func:`wedgemc.model.initial.static_equilibrium`). Sampled states are validated like any
 instance table (:func:`wedgemc.ensemble.prepare_table`); a bad row, e.g. a penetrating
 state ``z = x1 - x2 < 0``, is a :class:`~wedgemc.errors.ConfigError` naming the instance.
@@ -298,7 +298,7 @@ def grid_values(config: StudyConfig, start: int, stop: int) -> dict[str, np.ndar
 
 # --------------------------------------------------------------------------- initial values
 def equilibrium_arrays(columns: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Static equilibrium per row (MODEL.md §9), vectorised.
+    """Static equilibrium per row (README, *Initial states*), vectorised.
 
     The same operations in the same order as
     :func:`wedgemc.model.initial.static_equilibrium`, so the results are bit-identical.
@@ -342,7 +342,7 @@ def _name_instance(error: ConfigError, frame: pd.DataFrame, config: StudyConfig,
     else:
         source = ", ".join(f"[{spec.table}] (dist {spec.dist})" for spec in config.vary) or "[model]"
         hint = (f"Sampled from {source}: narrow the distributions so that every draw is valid"
-                + (" (x2_0 <= x1_0: no penetration, MODEL.md §9)." if column in INITIAL_COLUMNS else "."))
+                + (" (x2_0 <= x1_0: no penetration, README, *Initial states*)." if column in INITIAL_COLUMNS else "."))
     return ConfigError(f"instance {instance}: {column}", error.value, error.allowed, hint)
 
 

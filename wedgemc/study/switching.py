@@ -2,7 +2,7 @@
 
 Enabled by ``[report]`` (the bifurcation diagrams need them) or ``[output] switching =
 true``. One file per shard, next to the instance shard of the same index, with one row
-per switching event of the record window (INTERFACE.md "Output folder"):
+per switching event of the record window (README, *Commands*, `wedgemc study`, Switching points):
 ``instance_id`` (int64), ``event`` (``impact`` ``capture`` ``zero_velocity`` ``release``
 ``separation``), ``label`` (the mapping that starts there, int32), ``t``, ``phase`` =
 ``mod(Omega t, 2 pi)``, ``x1 y1 x2 y2`` (post-impact velocities at an impact) and
