@@ -26,7 +26,7 @@ INITIAL_COLUMNS: tuple[str, ...] = ("t0", "x1_0", "y1_0", "x2_0", "y2_0")
 RESULT_COLUMNS: tuple[str, ...] = (
     "status", "period", "structure", "structure_family", "n_impacts", "stuck_fraction",
     "stick_fraction", "stuck_prone", "self_locking", "x1_min", "x1_max", "accel1_min",
-    "accel1_max", "friction_work_up", "friction_work_down",
+    "accel1_max", "friction_work_up", "friction_work_down", "transient_used", "contraction", "status_reason",
 )
 #: Every column of the instance table, in order.
 INSTANCE_TABLE_COLUMNS: tuple[str, ...] = ("instance_id", *PARAMETER_NAMES, *INITIAL_COLUMNS, *RESULT_COLUMNS)
@@ -188,7 +188,7 @@ def assemble_instance_table(prepared: pd.DataFrame, results: Mapping[str, Any]) 
         "n_impacts": float, "stuck_fraction": float, "stick_fraction": float,
         "stuck_prone": bool, "self_locking": bool, "x1_min": float, "x1_max": float,
         "accel1_min": float, "accel1_max": float, "friction_work_up": float,
-        "friction_work_down": float,
+        "friction_work_down": float, "transient_used": np.int32, "contraction": float, "status_reason": str,
     })[list(INSTANCE_TABLE_COLUMNS)]
 
 

@@ -18,13 +18,14 @@ import numpy as np
 import pandas as pd
 
 from wedgemc.classify import classify_instance
+from wedgemc.classify.verdict import settling_columns
 from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState, static_equilibrium
 from wedgemc.model.params import Parameters
 from wedgemc.reference.integrator import integrate_reference
 from wedgemc.reference.records import ReferenceRun
 from wedgemc.settings import ClassifySettings, IntegrateSettings, coerce_settings
-from wedgemc.status import EventKind, Mode
+from wedgemc.status import EventKind, Mode, Status
 
 #: Columns of ``events.parquet`` (INTERFACE.md ``wedgemc orbit``).
 EVENT_COLUMNS = ("t", "phase", "event", "code", "label", "x1", "y1", "x2", "y2", "N", "y1_pre", "y2_pre")
@@ -34,7 +35,8 @@ TIMESERIES_COLUMNS = ("t", "phase", "mode", "x1", "y1", "x2", "y2", "a1", "a2", 
 SUMMARY_FIELDS = (
     "structure", "structure_family", "period", "status", "n_impacts", "stuck_fraction",
     "stick_fraction", "friction_work_up", "friction_work_down", "x1_min", "x1_max",
-    "accel1_min", "accel1_max", "stuck_prone", "self_locking",
+    "accel1_min", "accel1_max", "stuck_prone", "self_locking", "transient_used", "contraction",
+    "status_reason",
 )
 ENGINES = ("reference", "taichi")
 
@@ -72,7 +74,8 @@ class OrbitResult:
 
     @property
     def t_ref(self) -> float:
-        return self.initial.t0 + self.integrate.transient_periods * self.params.period
+        """Start of the record window: ``t0 + transient_used T``."""
+        return self.initial.t0 + int(self.summary["transient_used"]) * self.params.period
 
     def last_period_events(self) -> pd.DataFrame:
         """Events of the attractor's last period (p forcing periods; 1 if not periodic)."""
@@ -149,10 +152,16 @@ def simulate(
         from wedgemc.engine.single import simulate_taichi
 
         return simulate_taichi(params, initial, periods, integrate, classify, samples_per_period)
-    t_ref = initial.t0 + integrate.transient_periods * params.period
-    t_end = t_ref + integrate.record_periods * params.period
-    run = integrate_reference(params, initial, integrate, keep_pieces_from=None if periods is None else t_ref)
+    # The window of an auto transient starts where the settling rule says: keep its pieces.
+    keep_from = initial.t0 + (0 if integrate.auto_transient else integrate.transient_periods) * params.period
+    run = integrate_reference(params, initial, integrate, keep_pieces_from=None if periods is None else keep_from,
+                              classify=classify)
+    t_end = run.t_ref + integrate.record_periods * params.period
     summary = classify_run(run, classify)
+    if classify.accelerate and summary["status"] == Status.CONVERGING.label:
+        from wedgemc.orbits.accelerate import accelerate_converging
+
+        summary = accelerate_converging(run, summary, classify)
     timeseries = None
     if periods is not None:
         span = resolve_periods(periods, summary, integrate)
@@ -176,7 +185,11 @@ def resolve_periods(periods: int | str, summary: Mapping[str, Any], integrate: I
 
 
 def classify_run(run: ReferenceRun, classify: ClassifySettings) -> dict[str, Any]:
-    """Instance columns of a reference run (the shared classifier, MODEL.md §7)."""
+    """Instance columns of a reference run (the shared classifier, MODEL.md §7).
+
+    With the settling columns of :func:`wedgemc.classify.verdict.settling_columns`
+    (``transient_used``, ``contraction``, ``status_reason``; ``converging`` where it applies).
+    """
     summary = classify_instance(
         run.strobe_mode, run.strobe_state, run.window_mapping_labels, run.window_mapping_periods,
         run.stuck_time, run.stick_time, run.impacts, run.friction_work_up, run.friction_work_down,
@@ -187,6 +200,16 @@ def classify_run(run: ReferenceRun, classify: ClassifySettings) -> dict[str, Any
         forcing_period=run.period, label_at_window_start=run.label_at_window_start,
     )
     summary["self_locking"] = run.params.self_locking
+    outcome = run.settling
+    verdict = settling_columns(
+        summary["status"], summary["period"], run.transient_used, auto=outcome is not None,
+        event_overflow=run.event_overflow, max_period=classify.max_period,
+        settled=bool(outcome and outcome.settled),
+        contraction=outcome.contraction if outcome is not None else math.nan,
+        periods_needed=outcome.periods_needed if outcome is not None else 0)
+    if verdict["status"] != summary["status"]:
+        summary["structure_family"] = verdict["status"]
+    summary.update(verdict)
     return summary
 
 
@@ -210,7 +233,7 @@ def events_frame(run: ReferenceRun) -> pd.DataFrame:
 
 def mappings_frame(run: ReferenceRun) -> pd.DataFrame:
     """Labelled mappings that start in the record window."""
-    first = run.settings.transient_periods
+    first = run.transient_used
     rows = [m for m in run.mappings if first <= m.period_index < first + run.settings.record_periods]
     return pd.DataFrame({
         "label": np.array([m.label for m in rows], dtype=np.int32),

@@ -9,6 +9,9 @@ from typing import Any
 
 from wedgemc.errors import ConfigError, unknown_key_error
 
+#: The value of ``[integrate] transient_periods`` that selects the settling rule.
+AUTO_TRANSIENT = "auto"
+
 
 @dataclass(frozen=True, kw_only=True)
 class IntegrateSettings:
@@ -17,7 +20,15 @@ class IntegrateSettings:
     Attributes
     ----------
     transient_periods
-        Forcing periods integrated before the record window starts (>= 0).
+        Forcing periods integrated before the record window starts: an integer >= 0 (a
+        fixed transient), or ``"auto"``: integrate period by period until the
+        stroboscopic states repeat (README, *Settling: the auto transient*;
+        :mod:`wedgemc.reference.settling`), at most ``max_periods``. ``"auto"`` is
+        implemented by the reference engine; the Taichi engine runs fixed transients.
+    max_periods
+        Cap of the ``"auto"`` transient, in forcing periods (>= 1, default 5000); an
+        instance that has not settled by then is recorded from there (status
+        ``converging`` or ``aperiodic``). Unused with an integer transient.
     record_periods
         Forcing periods of the record window (>= 2); period detection needs ``R >= 2 p``.
     steps_per_period
@@ -30,14 +41,20 @@ class IntegrateSettings:
         Event budget per forcing period; exceeding it ends the run as ``unconverged``.
     """
 
-    transient_periods: int = 200
+    transient_periods: int | str = 200
+    max_periods: int = 5000
     record_periods: int = 32
     steps_per_period: int = 256
     v_stick_tol: float = 1e-5
     max_events_per_period: int = 20000
 
     def __post_init__(self) -> None:
-        _check_int(self, "integrate", "transient_periods", 0)
+        if self.transient_periods != AUTO_TRANSIENT:
+            value = self.transient_periods
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ConfigError("integrate.transient_periods", value,
+                                  f"an integer >= 0 (a fixed transient) or {AUTO_TRANSIENT!r}")
+        _check_int(self, "integrate", "max_periods", 1)
         _check_int(self, "integrate", "record_periods", 2)
         _check_int(self, "integrate", "steps_per_period", 8)
         _check_int(self, "integrate", "max_events_per_period", 1)
@@ -45,6 +62,11 @@ class IntegrateSettings:
         if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0:
             raise ConfigError("integrate.v_stick_tol", tol, "a finite velocity tolerance > 0 (default 1e-5)")
         object.__setattr__(self, "v_stick_tol", float(tol))
+
+    @property
+    def auto_transient(self) -> bool:
+        """Whether the transient ends by the settling rule (``transient_periods = "auto"``)."""
+        return self.transient_periods == AUTO_TRANSIENT
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any] | None) -> "IntegrateSettings":
@@ -66,12 +88,18 @@ class ClassifySettings:
     periodicity_tol
         Relative tolerance of the stroboscopic comparison (MODEL.md §7: 1e-6).
     refine
-        Newton refinement and stability of periodic attractors (issue 5); off by default.
+        Newton refinement and stability of periodic attractors; off by default.
+    accelerate
+        Hand a ``converging`` instance (``"auto"`` transient that reached ``max_periods``
+        while its mismatch still decayed) to the Newton refinement; if that converges to a
+        stable orbit with the same word that closes after one more period, the row becomes
+        ``periodic`` (README, *Settling: the auto transient*). Off by default.
     """
 
     max_period: int = 16
     periodicity_tol: float = 1e-6
     refine: bool = False
+    accelerate: bool = False
 
     def __post_init__(self) -> None:
         _check_int(self, "classify", "max_period", 1)
@@ -81,6 +109,8 @@ class ClassifySettings:
         object.__setattr__(self, "periodicity_tol", float(tol))
         if not isinstance(self.refine, bool):
             raise ConfigError("classify.refine", self.refine, "true or false")
+        if not isinstance(self.accelerate, bool):
+            raise ConfigError("classify.accelerate", self.accelerate, "true or false")
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any] | None) -> "ClassifySettings":

@@ -21,7 +21,10 @@ class Status(IntEnum):
     PERIODIC
         A stroboscopic period ``p <= max_period`` was found.
     APERIODIC
-        No period and not still converging (chaotic, quasi-periodic or of longer period).
+        No period, and no sign of convergence: with the ``"auto"`` transient, no geometric
+        decay of the stroboscopic mismatch within ``max_periods`` (chaotic or
+        quasi-periodic, or of a period above ``max_period``); with a fixed transient it
+        may also be a slow transient.
     NO_MOTION
         STUCK for the whole record window (the dissertation's "NM").
     DIVERGED
@@ -29,6 +32,10 @@ class Status(IntEnum):
     UNCONVERGED
         No period yet, but the last state repeats an earlier one (still converging), or the
         event budget per forcing period was exceeded.
+    CONVERGING
+        ``"auto"`` transient only: not settled at ``max_periods``, but the mismatch at some
+        period decays geometrically (a slow transient towards a periodic attractor; see
+        the ``contraction`` and ``status_reason`` columns).
     """
 
     PERIODIC = 0
@@ -36,6 +43,7 @@ class Status(IntEnum):
     NO_MOTION = 2
     DIVERGED = 3
     UNCONVERGED = 4
+    CONVERGING = 5
 
     @property
     def label(self) -> str:
@@ -54,7 +62,8 @@ def status_label(code: int) -> str:
     Returns
     -------
     str
-        ``"periodic"``, ``"aperiodic"``, ``"no_motion"``, ``"diverged"`` or ``"unconverged"``.
+        ``"periodic"``, ``"aperiodic"``, ``"no_motion"``, ``"diverged"``, ``"unconverged"`` or
+        ``"converging"``.
 
     Raises
     ------

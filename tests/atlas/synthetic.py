@@ -27,6 +27,9 @@ def synthetic_instances(rng: np.random.Generator, start: int, n: int) -> pd.Data
     for label in ("aperiodic", "unconverged", "diverged"):
         family[status == label] = label
     frame["status"] = status
+    frame["status_reason"] = status  # any string: the atlas never reads it
+    frame["transient_used"] = np.full(n, 200, np.int32)
+    frame["contraction"] = np.nan
     frame["structure"] = family
     frame["structure_family"] = family
     frame["period"] = np.where(status == "periodic", 1, 0).astype(np.int32)

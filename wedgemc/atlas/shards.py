@@ -34,14 +34,14 @@ INSTANCES_DIR = "instances"
 #: Key of the shard identity in the Parquet key-value metadata.
 METADATA_KEY = b"wedgemc"
 
-_STRING_COLUMNS = ("status", "structure", "structure_family")
+_STRING_COLUMNS = ("status", "structure", "structure_family", "status_reason")
 _BOOL_COLUMNS = ("stuck_prone", "self_locking")
 
 
 def _column_type(name: str) -> pa.DataType:
     if name == "instance_id":
         return pa.int64()
-    if name == "period":
+    if name in ("period", "transient_used"):
         return pa.int32()
     if name in _STRING_COLUMNS:
         return pa.string()

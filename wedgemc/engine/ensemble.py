@@ -17,9 +17,11 @@ import pandas as pd
 
 from wedgemc.classify import classify_instance, label_histogram
 from wedgemc.classify.batch import classify_records
+from wedgemc.classify.verdict import settling_columns
 from wedgemc.engine import layout
 from wedgemc.engine.runtime import ensure_taichi
 from wedgemc.ensemble import RESULT_COLUMNS
+from wedgemc.errors import ConfigError
 from wedgemc.settings import ClassifySettings, IntegrateSettings
 from wedgemc.status import Status
 
@@ -52,6 +54,7 @@ class TaichiEngine:
 
     def __init__(self, integrate: IntegrateSettings, classify: ClassifySettings, arch: str = "cpu",
                  batch_size: int = 65536, event_capacity: int = 0) -> None:
+        require_fixed_transient(integrate)
         ensure_taichi(arch)
         from wedgemc.engine import kernels
 
@@ -96,7 +99,27 @@ class TaichiEngine:
         self_locking = (np.tan(prepared["theta"].to_numpy(float)) <= prepared["mu"].to_numpy(float))
         columns = classify_records(records, self.integrate.record_periods, periods, self.classify, self.kernels)
         columns["self_locking"] = self_locking[:records.n].tolist()
+        overflow = records.flags[:, self.kernels.FLAG_OVERFLOW].astype(bool).tolist()
+        verdicts = [fixed_transient_columns(status, period, flag, self.integrate, self.classify)
+                    for status, period, flag in zip(columns["status"], columns["period"], overflow)]
+        for key in ("transient_used", "contraction", "status_reason"):
+            columns[key] = [v[key] for v in verdicts]
         return {key: columns[key] for key in _RESULT_KEYS}
+
+
+def require_fixed_transient(integrate: IntegrateSettings) -> None:
+    """The Taichi kernel runs fixed transients only: refuse ``transient_periods = "auto"``."""
+    if integrate.auto_transient:
+        raise ConfigError("integrate.transient_periods", integrate.transient_periods,
+                          "an integer number of periods with the Taichi engine (the 'auto' transient is "
+                          "implemented by the reference engine: engine = 'reference' / --engine reference)")
+
+
+def fixed_transient_columns(status: str, period: int, event_overflow: bool, integrate: IntegrateSettings,
+                            classify: ClassifySettings) -> dict:
+    """``transient_used``, ``contraction`` (NaN) and ``status_reason`` of a fixed-transient row."""
+    return settling_columns(status, period, integrate.transient_periods, auto=False,
+                            event_overflow=event_overflow, max_period=classify.max_period)
 
 
 def window_mappings(records: BatchRecords, row: int, capacity: int) -> tuple[np.ndarray, np.ndarray, bool]:

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from wedgemc.engine.ensemble import TaichiEngine, classify_row, window_mappings
+from wedgemc.engine.ensemble import TaichiEngine, classify_row, fixed_transient_columns, window_mappings
 from wedgemc.ensemble import prepare_table
 from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState
@@ -40,6 +40,8 @@ def simulate_taichi(params: Parameters, initial: InitialState, periods: int | st
     summary = classify_row(records, 0, integrate.record_periods, records.mappings.shape[1], params.period,
                            classify, engine.kernels)
     summary["self_locking"] = params.self_locking
+    overflow = bool(records.flags[0, engine.kernels.FLAG_OVERFLOW])
+    summary.update(fixed_transient_columns(summary["status"], summary["period"], overflow, integrate, classify))
     count = min(int(records.flags[0, engine.kernels.FLAG_EVENTS]), capacity)
     events = events_frame(records.events[0, :count], params, initial, integrate)
     labels, starts, _ = window_mappings(records, 0, records.mappings.shape[1])

@@ -12,6 +12,10 @@ Time is kept as (period index j, local time s in [0, T)) with ``t = t0 + j T + s
 forcing phase is then ``Omega t0 + Omega s`` exactly, whatever j, and short chatter
 intervals late in a long run keep full precision.
 
+The transient is either a fixed number of forcing periods or, with
+``transient_periods = "auto"``, ends when :mod:`wedgemc.reference.settling` finds the
+stroboscopic states repeating (or at ``max_periods``); the record window starts there.
+
 Nothing in here raises for a bad trajectory: divergence and an exhausted event budget
 become flags that the classifier turns into statuses.
 """
@@ -31,7 +35,8 @@ from wedgemc.reference.records import LABEL_PENDING, EventRecord, MappingRecord,
 from wedgemc.reference.roots import (
     ROOT_RTOL, ROOT_XTOL, anchor_slope, first_downward_crossing, next_cosine_crossing,
 )
-from wedgemc.settings import IntegrateSettings
+from wedgemc.reference.settling import SettlingRule, SettlingTracker
+from wedgemc.settings import ClassifySettings, IntegrateSettings
 from wedgemc.status import EventKind, Mode
 
 #: Event functions must move this far (times the problem scale) past zero right after
@@ -71,7 +76,7 @@ class ReferenceIntegrator:
     """Integrate one instance; see :func:`integrate_reference` for the public entry."""
 
     def __init__(self, params: Parameters, initial: InitialState, settings: IntegrateSettings,
-                 keep_pieces_from: float | None = None) -> None:
+                 keep_pieces_from: float | None = None, classify: ClassifySettings | None = None) -> None:
         self.p = params
         self.co = Coefficients.from_params(params)
         self.initial = initial
@@ -89,9 +94,18 @@ class ReferenceIntegrator:
         self.keep_pieces_from = keep_pieces_from
         self.friction_factor = params.mu * math.cos(params.theta)
         R = settings.record_periods
+        # First period of the record window: fixed, or decided by the settling rule.
+        self.window_first: int | None = None if settings.auto_transient else settings.transient_periods
+        self.tracker: SettlingTracker | None = None
+        if settings.auto_transient:
+            classify = classify or ClassifySettings()
+            self.tracker = SettlingTracker(SettlingRule.for_instance(
+                classify.max_period, R, classify.periodicity_tol, settings.max_periods, params.Omega))
+        self.period_low = self.period_high = 0.0  # range of x1 over the current period (auto transient)
         self.run = ReferenceRun(
             params=params, settings=settings, period=self.T,
-            t_ref=initial.t0 + settings.transient_periods * self.T, detection_step=self.h,
+            t_ref=initial.t0 + (self.window_first or 0) * self.T, detection_step=self.h,
+            transient_used=self.window_first or 0,
             strobe_mode=np.zeros(R + 1, dtype=np.int64), strobe_state=np.zeros((R + 1, 4)),
             stuck_time=np.zeros(R), stick_time=np.zeros(R), impacts=np.zeros(R),
             friction_work_up=np.zeros(R), friction_work_down=np.zeros(R),
@@ -115,12 +129,12 @@ class ReferenceIntegrator:
 
     @property
     def in_window(self) -> bool:
-        first = self.settings.transient_periods
-        return first <= self.j < first + self.settings.record_periods
+        first = self.window_first
+        return first is not None and first <= self.j < first + self.settings.record_periods
 
     @property
     def window_index(self) -> int:
-        return self.j - self.settings.transient_periods
+        return self.j - self.window_first
 
     def current_mapping(self) -> MappingRecord:
         return self.run.mappings[-1]
@@ -160,8 +174,16 @@ class ReferenceIntegrator:
                 y2=self.y2, normal_force=normal, y1_pre=y1_pre, y2_pre=y2_pre))
 
     def keep_piece(self, piece: Piece) -> None:
-        if self.keep_pieces_from is not None and piece.t_end >= self.keep_pieces_from and not self.closing:
+        # An auto transient keeps nothing until its window opens (its length is not known before).
+        if (self.keep_pieces_from is not None and piece.t_end >= self.keep_pieces_from and not self.closing
+                and self.window_first is not None):
             self.run.pieces.append(piece)
+
+    def note_x1(self, values: np.ndarray, end: float) -> None:
+        """Widen the current period's x1 range (the settling rule's scale) during an auto transient."""
+        if self.window_first is None:
+            self.period_low = min(self.period_low, float(values.min()), end)
+            self.period_high = max(self.period_high, float(values.max()), end)
 
     def observe(self, x1: float, accel1: float) -> None:
         """Window extremes of the bolster displacement and acceleration."""
@@ -273,21 +295,26 @@ class ReferenceIntegrator:
 
     # --------------------------------------------------------------- main loop
     def integrate(self) -> ReferenceRun:
-        settings = self.settings
-        first, R = settings.transient_periods, settings.record_periods
+        R = self.settings.record_periods
+        tracker = self.tracker
         self.start()
-        end = first + R
         self.j = 0
+        if tracker is not None:
+            tracker.observe(int(self.mode), self.x1, self.y1, self.x2, self.y2, self.x1, self.x1)
         while True:
-            if self.j == first:
+            if self.window_first is None and (tracker.settled or self.j >= self.settings.max_periods):
+                self.open_window()
+            first = self.window_first
+            if first is not None and self.j == first:
                 self.record_strobe(0)
                 self.window_start_mapping = len(self.run.mappings) - 1
-            if self.j >= end:
+            if first is not None and self.j >= first + R:
                 self.closing = True
-                if self.current_mapping().label != LABEL_PENDING or self.j >= end + CLOSING_PERIODS:
+                if self.current_mapping().label != LABEL_PENDING or self.j >= first + R + CLOSING_PERIODS:
                     break
             self.events_this_period = 0
             self.s = 0.0
+            self.period_low = self.period_high = self.x1
             self.integrate_period()
             if self.run.diverged or self.run.event_overflow:
                 break
@@ -295,10 +322,22 @@ class ReferenceIntegrator:
                 break
             self.j += 1
             self.s = 0.0
-            if first <= self.j <= end and not self.closing:
+            if first is None:
+                tracker.observe(int(self.mode), self.x1, self.y1, self.x2, self.y2, self.period_low,
+                                self.period_high)
+            elif first <= self.j <= first + R and not self.closing:
                 self.record_strobe(self.j - first)
+        if self.window_first is None:  # ended in the transient (diverged or out of event budget)
+            self.open_window()
         self.resolve_pending_labels()
         return self.run
+
+    def open_window(self) -> None:
+        """End an auto transient at the current period: the record window starts here."""
+        self.window_first = self.j
+        self.run.transient_used = self.j
+        self.run.t_ref = self.initial.t0 + self.j * self.T
+        self.run.settling = self.tracker.outcome()
 
     def resolve_pending_labels(self) -> None:
         run = self.run
@@ -362,6 +401,8 @@ class ReferenceIntegrator:
                 tau_end = hit
                 break
         self.track_free_extremes(bolster, taus, tau_end)
+        if self.window_first is None:
+            self.note_x1(x1s[taus <= tau_end], bolster.state(tau_end)[0])
         self.keep_piece(Piece(Mode.FREE, 0, self.time(s_anchor), self.time(s_anchor),
                               self.time(s_anchor + tau_end), (bolster, wedge)))
         x1, y1, _ = bolster.state(tau_end)
@@ -453,6 +494,8 @@ class ReferenceIntegrator:
         if self.in_window and not self.closing:
             self.track_extremes(joined.state, dynamics, phase0, taus, tau_end)
             self.accumulate_stick(joined, phase0, direction, taus, tau_end)
+        if self.window_first is None:
+            self.note_x1(xs[taus <= tau_end], joined.state(tau_end)[0])
         self.keep_piece(Piece(Mode.STICK, direction, self.time(s_anchor), self.time(s_anchor),
                               self.time(s_anchor + tau_end), (joined,)))
         x, y, _ = joined.state(tau_end)
@@ -519,7 +562,8 @@ class ReferenceIntegrator:
 
 
 def integrate_reference(params: Parameters, initial: InitialState, settings: IntegrateSettings | None = None,
-                        keep_pieces_from: float | None = None) -> ReferenceRun:
+                        keep_pieces_from: float | None = None,
+                        classify: ClassifySettings | None = None) -> ReferenceRun:
     """Integrate one instance with the reference integrator.
 
     Parameters
@@ -529,8 +573,11 @@ def integrate_reference(params: Parameters, initial: InitialState, settings: Int
     settings
         ``[integrate]`` settings (defaults when ``None``).
     keep_pieces_from
-        Keep the closed-form pieces that end after this absolute time (for dense output
-        and figures); ``None`` keeps none.
+        Keep the closed-form pieces of the record window that end after this absolute
+        time (for dense output and figures); ``None`` keeps none.
+    classify
+        ``[classify]`` settings; the ``"auto"`` transient compares periods up to
+        ``max_period`` to ``periodicity_tol`` (defaults when ``None``).
 
     Returns
     -------
@@ -539,4 +586,4 @@ def integrate_reference(params: Parameters, initial: InitialState, settings: Int
     """
     settings = settings or IntegrateSettings()
     initial.check_against(params)
-    return ReferenceIntegrator(params, initial, settings, keep_pieces_from).integrate()
+    return ReferenceIntegrator(params, initial, settings, keep_pieces_from, classify).integrate()

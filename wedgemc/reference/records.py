@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wedgemc.model.params import Parameters
+from wedgemc.reference.settling import SettlingOutcome
 from wedgemc.settings import IntegrateSettings
 from wedgemc.status import EventKind, Mode
 
@@ -99,6 +100,10 @@ class ReferenceRun:
     events: list[EventRecord] = field(default_factory=list)
     pieces: list[Piece] = field(default_factory=list)
     total_events: int = 0
+    #: Forcing periods integrated before the record window (``t_ref = t0 + transient_used T``).
+    transient_used: int = 0
+    #: The settling rule's verdict (``"auto"`` transient only, else ``None``).
+    settling: SettlingOutcome | None = None
 
     @property
     def window_mapping_labels(self) -> np.ndarray:
@@ -108,11 +113,11 @@ class ReferenceRun:
     @property
     def window_mapping_periods(self) -> np.ndarray:
         """Window period index n (0..R-1) in which each window mapping starts."""
-        first = self.settings.transient_periods
+        first = self.transient_used
         return np.array([m.period_index - first for m in self._window_mappings()], dtype=np.int64)
 
     def _window_mappings(self) -> list[MappingRecord]:
-        first = self.settings.transient_periods
+        first = self.transient_used
         last = first + self.settings.record_periods
         return [m for m in self.mappings if first <= m.period_index < last]
 

@@ -239,6 +239,10 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
     engine = engine or default_engine()
     if engine not in ENGINES:
         raise ConfigError("engine", engine, "one of " + ", ".join(map(repr, ENGINES)))
+    if engine == "taichi" and config.integrate.auto_transient:
+        from wedgemc.engine.ensemble import require_fixed_transient
+
+        require_fixed_transient(config.integrate)  # before anything is written
     folder = Path(output if output is not None else config.study.output).expanduser().resolve()
     total = validate_samples(config)
     manifest = open_study_folder(folder, config, engine=engine, total=total, resume=resume, force=force)

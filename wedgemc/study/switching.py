@@ -179,7 +179,7 @@ def _run_reference(prepared: pd.DataFrame, config: Any, progress: Callable[[int]
         for name in RESULT_COLUMNS:
             results[name].append(run.summary[name])
         ev = run.events
-        t_ref = t0 + integrate.transient_periods * params.period
+        t_ref = run.t_ref
         window = np.floor((ev["t"].to_numpy(float) - t_ref) / params.period)
         parts.append(pd.DataFrame({
             "instance_id": np.full(len(ev), ids[i], np.int64), "event": ev["event"].astype(str).to_numpy(),
