@@ -72,8 +72,9 @@ def record(states, strobe_mode=None, *, labels=None, starts=None, per_period=Non
 
 
 def test_status_codes():
-    assert [int(s) for s in Status] == [0, 1, 2, 3, 4]
-    assert [s.label for s in Status] == ["periodic", "aperiodic", "no_motion", "diverged", "unconverged"]
+    assert [int(s) for s in Status] == [0, 1, 2, 3, 4, 5]
+    assert [s.label for s in Status] == ["periodic", "aperiodic", "no_motion", "diverged", "unconverged",
+                                         "converging"]
     assert status_label(2) == "no_motion"
     assert status_label(np.int32(4)) == "unconverged"
     with pytest.raises(ValueError):

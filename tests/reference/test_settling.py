@@ -1,0 +1,128 @@
+"""The settling rule of the auto transient (wedgemc.reference.settling) on synthetic sequences."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from wedgemc.reference.settling import (
+    SettlingRule, SettlingTracker, confirmation_periods, geometric_decay,
+)
+
+OMEGA = 2.0
+
+
+def rule(max_period: int = 8, tol: float = 1e-6, max_periods: int = 400) -> SettlingRule:
+    return SettlingRule(max_period, tol, max_periods, OMEGA)
+
+
+def feed(tracker: SettlingTracker, states, modes=None, x1_range: float = 1.0) -> int:
+    """Feed states (rows x1 y1 x2 y2); returns the index at which the tracker settled (-1: never)."""
+    for n, s in enumerate(states):
+        mode = 0 if modes is None else int(modes[n])
+        # The continuous x1 of every period spans [-x1_range, x1_range]: a constant scale.
+        if tracker.observe(mode, *map(float, s), -x1_range, x1_range):
+            return n
+    return -1
+
+
+def cycle(q: int, n: int, rng: np.random.Generator) -> np.ndarray:
+    points = rng.uniform(-1.0, 1.0, (q, 4))
+    return points[np.arange(n) % q]
+
+
+def test_confirmation_window():
+    assert [confirmation_periods(q) for q in (1, 2, 3, 5)] == [4, 4, 6, 10]
+
+
+@given(q=st.integers(1, 8), seed=st.integers(0, 2**32 - 1))
+@settings(max_examples=60, deadline=None)
+def test_exact_cycle_settles_on_its_period_after_the_confirmation(q, seed):
+    rng = np.random.default_rng(seed)
+    tracker = SettlingTracker(rule())
+    settled_at = feed(tracker, cycle(q, 200, rng))
+    # The first comparison at lag q is at n = q; the confirmation needs that many in a row.
+    assert settled_at == q + confirmation_periods(q) - 1
+    assert tracker.period == q
+    outcome = tracker.outcome()
+    assert outcome.settled and outcome.period == q and outcome.transient_used == settled_at
+
+
+def test_period_above_max_period_never_settles():
+    tracker = SettlingTracker(rule(max_period=4))
+    assert feed(tracker, cycle(5, 300, np.random.default_rng(1))) == -1
+    assert not tracker.outcome().settled
+
+
+def test_mode_change_is_a_mismatch():
+    states = np.zeros((50, 4))
+    modes = np.arange(50) % 2  # same state, alternating mode: period 2, not 1
+    tracker = SettlingTracker(rule())
+    feed(tracker, states, modes)
+    assert tracker.period == 2
+
+
+def test_a_single_outlier_restarts_the_confirmation():
+    states = np.zeros((40, 4))
+    states[3] = 1.0  # one disturbed period, before the confirmation is complete
+    tracker = SettlingTracker(rule())
+    settled_at = feed(tracker, states)
+    # Lag-1 comparisons at n = 3 and 4 touch the outlier; the run restarts at n = 5.
+    assert settled_at == 5 + confirmation_periods(1) - 1
+
+
+@pytest.mark.parametrize("factor", [0.9, 0.97, 0.995])
+def test_geometric_approach_that_misses_the_cap_is_decaying_with_its_factor(factor):
+    rng = np.random.default_rng(3)
+    fixed, direction = rng.uniform(-1, 1, 4), rng.uniform(-1, 1, 4)
+    cap = 200
+    n = np.arange(cap + 1)[:, None]
+    states = fixed + 10.0 * direction * factor ** n  # stays above 1e-6 of the unit range
+    tracker = SettlingTracker(rule(max_periods=cap, tol=1e-12))
+    assert feed(tracker, states) == -1
+    outcome = tracker.outcome()
+    assert outcome.decaying and not outcome.settled
+    assert outcome.contraction == pytest.approx(factor, rel=1e-9)
+    assert outcome.best_period == 1
+    # Periods until m_1 = 10 |d| (1 - f) f^n reaches 1e-12, plus the confirmation.
+    # Scales: x1 range 2 (feed), velocity scale Omega * 2.
+    scaled = np.abs(10.0 * direction * (1 - factor)) / np.array([2.0, 2.0 * OMEGA, 2.0, 2.0 * OMEGA])
+    m_now = scaled.max() * factor ** (cap - 1)
+    expected = math.log(1e-12 / m_now) / math.log(factor)
+    assert abs(outcome.periods_needed - confirmation_periods(1) - expected) <= tracker.rule.block_length + 1
+
+
+def test_spiral_into_period_one_settles_on_one_not_on_the_rotation():
+    """Complex multipliers turning by 2 pi / 5: lag 5 repeats first, but the period is 1."""
+    n = np.arange(600)
+    radius, angle = 0.95 ** n, 2 * np.pi * n / 5 + 0.01 * n
+    states = np.stack([radius * np.cos(angle), radius * np.sin(angle), 0.5 + 0 * n, 0 * n], axis=1)
+    tracker = SettlingTracker(rule(tol=1e-6))
+    assert feed(tracker, states) > 0
+    assert tracker.period == 1
+
+
+@given(seed=st.integers(0, 2**32 - 1))
+@settings(max_examples=40, deadline=None)
+def test_random_sequences_neither_settle_nor_decay(seed):
+    rng = np.random.default_rng(seed)
+    tracker = SettlingTracker(rule(max_periods=300))
+    assert feed(tracker, rng.uniform(-1, 1, (301, 4))) == -1
+    outcome = tracker.outcome()
+    assert not outcome.settled and not outcome.decaying and math.isnan(outcome.contraction)
+
+
+def test_geometric_decay_rejects_stalls_and_rises():
+    assert geometric_decay([1.0, 0.5, 0.25, 0.125]) == pytest.approx(0.5)
+    assert math.isnan(geometric_decay([1.0, 0.5]))  # too few blocks
+    assert math.isnan(geometric_decay([1.0, 0.5, 0.6]))  # not monotone
+    assert math.isnan(geometric_decay([1.0, 0.99, 0.98, 0.97]))  # under 10 % overall
+    assert math.isnan(geometric_decay([1.0, 0.1, 0.099, 0.098]))  # fast, then stalling: not geometric
+    assert math.isnan(geometric_decay([1.0, math.inf, 0.1]))
+
+
+def test_rule_validation():
+    with pytest.raises(ValueError, match="max_period"):
+        SettlingRule(0, 1e-6, 100, 1.0)
+    assert SettlingRule.for_instance(16, 20, 1e-6, 100, 1.0).max_period == 10
