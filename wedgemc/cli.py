@@ -150,6 +150,7 @@ def _print_orbit_summary(result: Any, folder: Path) -> None:
     s = result.summary
     print(f"structure        {s['structure']}   (family {s['structure_family']})")
     print(f"status           {s['status']}, period {s['period']}   [engine: {result.engine}]")
+    print(f"                 {s['status_reason']}")
     print(f"impacts/period   {s['n_impacts']:.6g}")
     print(f"stuck fraction   {s['stuck_fraction']:.6f}    stick fraction {s['stick_fraction']:.6f}"
           f"    stuck-prone {s['stuck_prone']}    self-locking {s['self_locking']}")
