@@ -29,10 +29,10 @@ import pandas as pd
 from wedgemc.contract.atomic import atomic_replace
 from wedgemc.errors import ConfigError
 from wedgemc.model.params import PARAMETER_NAMES
-from wedgemc.orbits.continuation import continue_orbit
+from wedgemc.simulation.continuation import continue_orbit
 from wedgemc.report.branch_figures import write_branch_figure
-from wedgemc.orbits.refinement import (  # noqa: F401  (re-exported: the CLI's names)
-    REFINE_FIELDS, instance_columns, refine_fields, refine_instance, refine_orbit,
+from wedgemc.simulation.refinement import (  # noqa: F401  (re-exported: the CLI's names)
+    REFINE_FIELDS, finite_or_none, instance_columns, refine_fields, refine_instance, refine_orbit,
 )
 
 __all__ = ["REFINE_FIELDS", "continuation_json", "format_continuation", "format_refinement", "instance_columns",
@@ -79,7 +79,7 @@ def run_continue_command(config_path: str | Path, *, parameter: str | None = Non
     its ``[model]`` value (other ``[vary]`` tables are ignored). The branch starts at the
     grid value nearest to the ``[model]`` value of the parameter, from the attractor that a
     simulation with the config's ``[initial]``, ``[integrate]`` and ``[classify]`` finds
-    there, and is followed in both directions (:func:`~wedgemc.orbits.continuation.continue_orbit`).
+    there, and is followed in both directions (:func:`~wedgemc.simulation.continuation.continue_orbit`).
 
     Parameters
     ----------
@@ -101,7 +101,7 @@ def run_continue_command(config_path: str | Path, *, parameter: str | None = Non
     Returns
     -------
     frame : DataFrame
-        The branch table (:data:`~wedgemc.orbits.continuation.BRANCH_COLUMNS`).
+        The branch table (:data:`~wedgemc.simulation.continuation.BRANCH_COLUMNS`).
     folder : Path
         The output folder.
     files : list of Path
@@ -151,7 +151,7 @@ def continuation_json(frame: pd.DataFrame, folder: Path, files: list[Path]) -> s
         "branches": int(frame["branch"].nunique()),
         "bifurcations": [
             {"type": row["bifurcation"], "value": float(row["value"]), "structure": row["structure"],
-             "critical": [_finite(row["critical_re"]), _finite(row["critical_im"])], "note": row["note"]}
+             "critical": [finite_or_none(row["critical_re"]), finite_or_none(row["critical_im"])], "note": row["note"]}
             for _, row in marked.iterrows()
         ],
         "output": str(folder), "files": [str(f) for f in files],

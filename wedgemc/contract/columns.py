@@ -69,7 +69,7 @@ INSTANCE_INITIAL: tuple[Column, ...] = (
     _c("y2_0", "float64", "m/s", "initial wedge velocity"),
 )
 INSTANCE_RESULTS: tuple[Column, ...] = (
-    _c("status", "string", "", "periodic, aperiodic, no_motion, diverged or unconverged"),
+    _c("status", "string", "", "periodic, aperiodic, converging, no_motion, diverged or unconverged"),
     _c("period", "int32", "forcing periods", "stroboscopic period (0 unless periodic)"),
     _c("structure", "string", "", "canonical mapping structure P_{...}, NM, or the label histogram"),
     _c("structure_family", "string", "", "family of the structure, NM, or the status"),
@@ -84,6 +84,9 @@ INSTANCE_RESULTS: tuple[Column, ...] = (
     _c("accel1_max", "float64", "m/s^2", "greatest bolster acceleration in the record window"),
     _c("friction_work_up", "float64", "J/period", "friction work per wedge and period, wedge moving up"),
     _c("friction_work_down", "float64", "J/period", "friction work per wedge and period, wedge moving down"),
+    _c("transient_used", "int32", "forcing periods", "forcing periods integrated before the record window"),
+    _c("contraction", "float64", "1/period", "per-period decay factor of the stroboscopic mismatch (NaN: none)"),
+    _c("status_reason", "string", "", "one short phrase saying why the row has its status"),
 )
 INSTANCE_REFINEMENT: tuple[Column, ...] = (
     _c("refined", "bool", "", "Newton refinement converged ([classify] refine)"),

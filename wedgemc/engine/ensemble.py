@@ -17,6 +17,7 @@ from wedgemc.contract import records as R
 from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 from wedgemc.engine import layout
 from wedgemc.engine.runtime import ensure_taichi
+from wedgemc.errors import ConfigError
 
 #: The records of one batch (the contract's layout); kept under its old name.
 BatchRecords = R.WindowRecords
@@ -27,11 +28,20 @@ def mapping_capacity(classify: ClassifySettings) -> int:
     return int(min(4096, max(256, 32 * classify.max_period)))
 
 
+def require_fixed_transient(integrate: IntegrateSettings) -> None:
+    """The kernel runs fixed transients only: refuse ``transient_periods = "auto"``."""
+    if integrate.auto_transient:
+        raise ConfigError("integrate.transient_periods", integrate.transient_periods,
+                          "an integer number of periods with the Taichi engine (the 'auto' transient is "
+                          "implemented by the reference engine: engine = 'reference' / --engine reference)")
+
+
 class TaichiEngine:
     """Compiled kernel plus reusable buffers for batches of up to ``batch_size`` instances."""
 
     def __init__(self, integrate: IntegrateSettings, classify: ClassifySettings, arch: str = "cpu",
                  batch_size: int = 65536, event_capacity: int = 0) -> None:
+        require_fixed_transient(integrate)
         ensure_taichi(arch)
         from wedgemc.engine import kernels
 

@@ -17,13 +17,11 @@ newton
     :func:`newton_fixed_point`: Newton on ``P^p(s) - s`` that keeps the word; sections.
 periodic
     :class:`RefinedOrbit`, :func:`refine_at`, :func:`refine_simulated`.
-continuation
-    :func:`continue_orbit`: natural continuation with step halving and bifurcation labels.
-The commands built on them (``wedgemc orbit --refine``, ``wedgemc continue``) are in
+Natural continuation along a parameter (built on :func:`wedgemc.simulate`) is
+:func:`wedgemc.simulation.continuation.continue_orbit`. The commands built on them (``wedgemc orbit --refine``, ``wedgemc continue``) are in
 :mod:`wedgemc.commands.continuation`; the branch figure in :mod:`wedgemc.report.branch_figures`.
 """
 
-from wedgemc.orbits.continuation import continue_orbit
 from wedgemc.orbits.flow import FlowResult, FlowState, flow
 from wedgemc.orbits.newton import NewtonResult, newton_fixed_point
 from wedgemc.orbits.periodic import RefinedOrbit, refine_at, refine_simulated
@@ -34,7 +32,6 @@ __all__ = [
     "FlowState",
     "NewtonResult",
     "RefinedOrbit",
-    "continue_orbit",
     "finite_difference_jacobian",
     "flow",
     "newton_fixed_point",

@@ -20,7 +20,7 @@ from wedgemc.report.style import (
 
 __all__ = ["BIFURCATION_STYLES", "branch_figure", "write_branch_figure"]
 
-#: Marker and colour of each bifurcation label of :mod:`wedgemc.orbits.continuation`.
+#: Marker and colour of each bifurcation label of :mod:`wedgemc.simulation.continuation`.
 BIFURCATION_STYLES: dict[str, dict[str, object]] = {
     "period_doubling": {"marker": "X", "color": "#CC3311", "label": "period doubling"},
     "saddle_node": {"marker": "P", "color": "#EE7733", "label": "saddle-node"},
@@ -45,7 +45,7 @@ def branch_figure(frame: pd.DataFrame, parameter: str | None = None, title: str 
     Parameters
     ----------
     frame
-        What :func:`~wedgemc.orbits.continuation.continue_orbit` returns.
+        What :func:`~wedgemc.simulation.continuation.continue_orbit` returns.
     parameter
         Name of the continued parameter (default: ``frame["parameter"]``).
     title

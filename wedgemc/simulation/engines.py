@@ -99,6 +99,10 @@ class Engine:
                  integrate: IntegrateSettings, classify: ClassifySettings, samples_per_period: int) -> Any:
         raise NotImplementedError
 
+    @classmethod
+    def check_settings(cls, integrate: IntegrateSettings) -> None:
+        """Raise a :class:`ConfigError` for settings this engine cannot honour (before any work)."""
+
 
 @register_engine
 class TaichiEnsembleEngine(Engine):
@@ -106,10 +110,17 @@ class TaichiEnsembleEngine(Engine):
 
     name = "taichi"
 
+    @classmethod
+    def check_settings(cls, integrate: IntegrateSettings) -> None:
+        from wedgemc.engine.ensemble import require_fixed_transient
+
+        require_fixed_transient(integrate)
+
     def run(self, prepared: pd.DataFrame, progress: ProgressCallback | None = None,
             record_events: bool = False) -> EnsembleRun:
         from wedgemc.contract.records import N_EVENT_FIELDS, KernelFlag
         from wedgemc.engine.ensemble import TaichiEngine
+        self.check_settings(self.integrate)
         capacity = event_capacity(self.integrate) if record_events else 0
         launch = min(self.batch_size, max(1, len(prepared)))
         if record_events:
@@ -133,11 +144,19 @@ class TaichiEnsembleEngine(Engine):
     def classify_batch(self, records: Any, prepared: pd.DataFrame) -> dict[str, list]:
         """Instance columns of every row of a batch (the vectorised classifier)."""
         from wedgemc.classify.batch import classify_records
+        from wedgemc.classify.verdict import settling_columns
+        from wedgemc.contract.records import KernelFlag
 
         periods = 2.0 * np.pi / prepared["Omega"].to_numpy(float)
         self_locking = np.tan(prepared["theta"].to_numpy(float)) <= prepared["mu"].to_numpy(float)
         columns = classify_records(records, self.integrate.record_periods, periods, self.classify)
         columns["self_locking"] = self_locking[:records.n].tolist()
+        overflow = records.flags[:, KernelFlag.OVERFLOW].astype(bool).tolist()
+        verdicts = [settling_columns(status, period, self.integrate.transient_periods, auto=False,
+                                     event_overflow=flag, max_period=self.classify.max_period)
+                    for status, period, flag in zip(columns["status"], columns["period"], overflow)]
+        for key in ("status", "transient_used", "contraction", "status_reason"):
+            columns[key] = [v[key] for v in verdicts]
         return {key: columns[key] for key in RESULT_COLUMNS}
 
     def switching_rows(self, records: Any, capacity: int, batch: pd.DataFrame) -> pd.DataFrame:
@@ -181,13 +200,15 @@ class ReferenceEngine(Engine):
             for name in RESULT_COLUMNS:
                 results[name].append(run.summary[name])
             if record_events:
-                parts.append(self._switching_rows(run.events, ids[i], t0, params.period))
+                parts.append(self._switching_rows(run.events, ids[i], t0, params.period,
+                                                  int(run.summary["transient_used"])))
             if progress is not None:
                 progress(1)
         return results, (_concat(parts) if record_events else None), 0
 
-    def _switching_rows(self, ev: pd.DataFrame, instance_id: int, t0: float, period: float) -> pd.DataFrame:
-        t_ref = t0 + self.integrate.transient_periods * period
+    def _switching_rows(self, ev: pd.DataFrame, instance_id: int, t0: float, period: float,
+                        transient_used: int) -> pd.DataFrame:
+        t_ref = t0 + transient_used * period
         window = np.floor((ev["t"].to_numpy(float) - t_ref) / period)
         return pd.DataFrame({
             "instance_id": np.full(len(ev), instance_id, np.int64), "event": ev["event"].astype(str).to_numpy(),

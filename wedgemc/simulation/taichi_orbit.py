@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from wedgemc.classify.records import classify_row, window_mappings
+from wedgemc.classify.verdict import settling_columns
 from wedgemc.contract.records import EventField, KernelFlag
 from wedgemc.engine.ensemble import TaichiEngine
 from wedgemc.model.coefficients import Coefficients
@@ -41,6 +42,9 @@ def simulate_taichi(params: Parameters, initial: InitialState, periods: int | st
     summary = classify_row(records, 0, integrate.record_periods, records.mappings.shape[1], params.period,
                            classify)
     summary["self_locking"] = params.self_locking
+    overflow = bool(records.flags[0, KernelFlag.OVERFLOW])
+    summary.update(settling_columns(summary["status"], summary["period"], integrate.transient_periods, auto=False,
+                                    event_overflow=overflow, max_period=classify.max_period))
     count = min(int(records.flags[0, KernelFlag.EVENTS]), capacity)
     events = events_frame(records.events[0, :count], params, initial, integrate)
     labels, starts, _ = window_mappings(records, 0, records.mappings.shape[1])

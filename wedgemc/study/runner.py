@@ -234,7 +234,7 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
     if not isinstance(config, StudyConfig):
         config = load_config(config)
     engine = engine or default_engine()
-    engine_class(engine)  # a bad name is a ConfigError before anything is written
+    engine_class(engine).check_settings(config.integrate)  # a bad name or setting: ConfigError before writing
     folder = Path(output if output is not None else config.study.output).expanduser().resolve()
     total = validate_samples(config)
     manifest = open_study_folder(folder, config, engine=engine, total=total, resume=resume, force=force)

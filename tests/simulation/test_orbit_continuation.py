@@ -1,4 +1,4 @@
-"""Continuation along one parameter and bifurcation detection (wedgemc.orbits.continuation)."""
+"""Continuation along one parameter and bifurcation detection (wedgemc.simulation.continuation)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from wedgemc.errors import ConfigError
 from wedgemc.model.params import Parameters
 from wedgemc.simulation.api import simulate
 from wedgemc.commands.continuation import continuation_json, format_continuation, run_continue_command
-from wedgemc.orbits.continuation import BRANCH_COLUMNS, classify_multiplier, classify_word_change, continue_orbit
+from wedgemc.simulation.continuation import BRANCH_COLUMNS, classify_multiplier, classify_word_change, continue_orbit
 from wedgemc.report.branch_figures import write_branch_figure
 from wedgemc.orbits.periodic import refine_simulated
 
