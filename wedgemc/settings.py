@@ -9,6 +9,9 @@ from typing import Any
 
 from wedgemc.errors import ConfigError, unknown_key_error
 
+#: Values of ``[integrate] detection``.
+DETECTION_METHODS = ("grid", "certified")
+
 
 @dataclass(frozen=True, kw_only=True)
 class IntegrateSettings:
@@ -28,6 +31,11 @@ class IntegrateSettings:
         Capture tolerance on the post-impact relative velocity (MODEL.md §3), > 0.
     max_events_per_period
         Event budget per forcing period; exceeding it ends the run as ``unconverged``.
+    detection
+        How events are searched between two of them: ``"grid"`` (every detection step is
+        scanned) or ``"certified"`` (stretches proven free of events by a derivative bound
+        are jumped; README, *Certified event detection*). The reference integrator honours
+        both; the Taichi kernel scans the grid for now.
     """
 
     transient_periods: int = 200
@@ -35,6 +43,7 @@ class IntegrateSettings:
     steps_per_period: int = 256
     v_stick_tol: float = 1e-5
     max_events_per_period: int = 20000
+    detection: str = "grid"
 
     def __post_init__(self) -> None:
         _check_int(self, "integrate", "transient_periods", 0)
@@ -45,6 +54,9 @@ class IntegrateSettings:
         if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0:
             raise ConfigError("integrate.v_stick_tol", tol, "a finite velocity tolerance > 0 (default 1e-5)")
         object.__setattr__(self, "v_stick_tol", float(tol))
+        if not isinstance(self.detection, str) or self.detection not in DETECTION_METHODS:
+            raise ConfigError("integrate.detection", self.detection,
+                              " or ".join(f'"{name}"' for name in DETECTION_METHODS) + ' (default "grid")')
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any] | None) -> "IntegrateSettings":

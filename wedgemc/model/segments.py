@@ -227,6 +227,15 @@ class Segment:
         """``(x, v, a)`` vectorised over an array of local times ``tau``."""
         return _evaluate(self._co, np.asarray(tau, dtype=np.float64))
 
+    @property
+    def coefficients(self) -> _Coefficients:
+        """The precomputed terms (rates, harmonic and homogeneous coefficients), read-only.
+
+        Derivative bounds of the closed form are built from them
+        (``wedgemc.reference.certify``).
+        """
+        return self._co
+
 
 def solve_segment(c, k, b, Q, Omega, phase0, x0, v0, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(x, v, a)`` of ``x'' + c x' + k x = b + Q cos(phase0 + Omega tau)`` (MODEL.md §3).

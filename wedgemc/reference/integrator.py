@@ -27,6 +27,8 @@ from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState, contact_tolerance
 from wedgemc.model.params import Parameters
 from wedgemc.model.segments import Segment
+from wedgemc.reference.certify import first_crossing
+from wedgemc.reference.event_functions import EvaluationCounter, GapFunction, StickFunctions
 from wedgemc.reference.records import LABEL_PENDING, EventRecord, MappingRecord, Piece, ReferenceRun
 from wedgemc.reference.roots import (
     ROOT_RTOL, ROOT_XTOL, anchor_slope, first_downward_crossing, next_cosine_crossing,
@@ -88,6 +90,8 @@ class ReferenceIntegrator:
         self.bound = DIVERGENCE_BOUND * self.co.length_scale
         self.keep_pieces_from = keep_pieces_from
         self.friction_factor = params.mu * math.cos(params.theta)
+        self.certified = settings.detection == "certified"
+        self.evaluations = EvaluationCounter()
         R = settings.record_periods
         self.run = ReferenceRun(
             params=params, settings=settings, period=self.T,
@@ -343,27 +347,15 @@ class ReferenceIntegrator:
         bolster = Segment(*co.bolster, self.omega, phase0, self.x1, self.y1)
         wedge = Segment(*co.wedge, self.omega, phase0, self.x2, self.y2)
         taus = np.concatenate(([0.0], self.grid_after(s_anchor) - s_anchor))
-        x1s, v1s, a1s = bolster.states(taus)
-        x2s, v2s, a2s = wedge.states(taus)
-        gaps, gap_rates = x1s - x2s, v1s - v2s
-        gap_rates[0] = anchor_slope(gap_rates[0], a1s[0] - a2s[0], self.eps_v)
-
-        def gap(tau: float) -> float:
-            return bolster.state(tau)[0] - wedge.state(tau)[0]
-
-        def gap_rate(tau: float) -> float:
-            return bolster.state(tau)[1] - wedge.state(tau)[1]
-
-        hit, tau_end = None, taus[-1]
-        for k in candidate_steps(gaps, gap_rates):
-            hit = first_downward_crossing(gap, gap_rate, taus[k], taus[k + 1], gaps[k], gaps[k + 1],
-                                          gap_rates[k], gap_rates[k + 1], -self.eps_z, k == 0)
-            if hit is not None:
-                tau_end = hit
-                break
+        hit = self.certified_impact(bolster, wedge, taus[-1]) if self.certified else math.nan
+        if math.isnan(hit):
+            hit = self.grid_impact(bolster, wedge, taus)
+        tau_end = taus[-1] if math.isinf(hit) else hit
+        hit = None if math.isinf(hit) else hit
         self.track_free_extremes(bolster, taus, tau_end)
         self.keep_piece(Piece(Mode.FREE, 0, self.time(s_anchor), self.time(s_anchor),
                               self.time(s_anchor + tau_end), (bolster, wedge)))
+        self.evaluations.count += 2
         x1, y1, _ = bolster.state(tau_end)
         x2, y2, _ = wedge.state(tau_end)
         self.s = s_anchor + tau_end if hit is not None else self.T
@@ -373,6 +365,42 @@ class ReferenceIntegrator:
         self.x1 = self.x2 = x1  # contact: z = 0 exactly
         self.y1, self.y2 = y1, y2
         self.impact()
+
+    def grid_impact(self, bolster: Segment, wedge: Segment, taus: np.ndarray) -> float:
+        """Local time of the next impact by the detection-grid scan; ``inf`` if none by ``taus[-1]``."""
+        x1s, v1s, a1s = bolster.states(taus)
+        x2s, v2s, a2s = wedge.states(taus)
+        gaps, gap_rates = x1s - x2s, v1s - v2s
+        gap_rates[0] = anchor_slope(gap_rates[0], a1s[0] - a2s[0], self.eps_v)
+        counter = self.evaluations
+
+        def gap(tau: float) -> float:
+            counter.count += 2
+            return bolster.state(tau)[0] - wedge.state(tau)[0]
+
+        def gap_rate(tau: float) -> float:
+            counter.count += 2
+            return bolster.state(tau)[1] - wedge.state(tau)[1]
+
+        for k in candidate_steps(gaps, gap_rates):
+            hit = first_downward_crossing(gap, gap_rate, taus[k], taus[k + 1], gaps[k], gaps[k + 1],
+                                          gap_rates[k], gap_rates[k + 1], -self.eps_z, k == 0)
+            if hit is not None:
+                counter.count += 2 * (k + 1)  # a sequential scan stops at the step of the event
+                return hit
+        counter.count += 2 * (len(taus) - 1)
+        return math.inf
+
+    def certified_impact(self, bolster: Segment, wedge: Segment, tau_max: float) -> float:
+        """Local time of the next impact by certified detection; ``inf`` if none, NaN if undecided."""
+        co = self.co
+        cos_phase = math.cos(self.phase())
+        gap = GapFunction(bolster, wedge, co.bolster, co.wedge, self.evaluations)
+        z, rate = self.x1 - self.x2, self.y1 - self.y2
+        curvature = (co.bolster.acceleration(self.x1, self.y1, cos_phase)
+                     - co.wedge.acceleration(self.x2, self.y2, cos_phase))
+        return first_crossing(gap.evaluate, gap.bound, 0.0, tau_max, z, rate, curvature,
+                              anchor_slope(rate, curvature, self.eps_v), -self.eps_z, self.h)
 
     def track_free_extremes(self, bolster: Segment, taus: np.ndarray, tau_end: float) -> None:
         if self.in_window and not self.closing:
@@ -410,6 +438,54 @@ class ReferenceIntegrator:
         dynamics = co.stick_dynamics(direction)
         joined = Segment(*dynamics, omega, phase0, self.x1, self.y1)
         taus = np.concatenate(([0.0], self.grid_after(s_anchor) - s_anchor))
+        found = self.certified_stick_event(joined, dynamics, phase0, direction, taus[-1]) if self.certified else None
+        event, tau_end = found if found is not None else self.grid_stick_event(joined, dynamics, phase0, direction, taus)
+        if self.in_window and not self.closing:
+            self.track_extremes(joined.state, dynamics, phase0, taus, tau_end)
+            self.accumulate_stick(joined, phase0, direction, taus, tau_end)
+        self.keep_piece(Piece(Mode.STICK, direction, self.time(s_anchor), self.time(s_anchor),
+                              self.time(s_anchor + tau_end), (joined,)))
+        self.evaluations.count += 1
+        x, y, _ = joined.state(tau_end)
+        self.s = s_anchor + tau_end if event is not None else self.T
+        self.x1 = self.x2 = x
+        self.y1 = self.y2 = y
+        if event == EventKind.SEPARATION:
+            self.separate()
+        elif event == EventKind.ZERO_VELOCITY:
+            self.y1 = self.y2 = 0.0
+            self.zero_velocity()
+
+    def certified_stick_event(self, joined: Segment, dynamics, phase0: float, direction: int,
+                              tau_max: float) -> tuple[EventKind | None, float] | None:
+        """Next STICK event and its local time by certified detection; ``None`` if undecided."""
+        functions = StickFunctions(joined, dynamics, direction, self.co.separation, phase0, self.evaluations)
+        gx, gy, g0, gq = self.co.separation
+        omega, x, v = self.omega, self.x1, self.y1
+        cos_phase, sin_phase = math.cos(phase0), math.sin(phase0)
+        a = dynamics.acceleration(x, v, cos_phase)
+        jerk = -dynamics.Q * omega * sin_phase - dynamics.c * a - dynamics.k * v
+        hold = (-(gx * x + gy * v + g0 + gq * cos_phase), -(gx * v + gy * a - gq * omega * sin_phase),
+                -(gx * a + gy * jerk - gq * omega ** 2 * cos_phase))
+        part = first_crossing(functions.evaluate_hold, functions.bound_hold, 0.0, tau_max, *hold,
+                              anchor_slope(hold[1], hold[2], self.eps_j), -self.eps_g, self.h)
+        if math.isnan(part):
+            return None
+        speed = (direction * v, direction * a, direction * jerk)
+        stop = first_crossing(functions.evaluate_speed, functions.bound_speed, 0.0, min(part, tau_max), *speed,
+                              anchor_slope(speed[1], speed[2], self.eps_g), -self.eps_v, self.h)
+        if math.isnan(stop):
+            return None
+        if stop < part:  # ties go to the separation, as in the grid scan
+            return EventKind.ZERO_VELOCITY, stop
+        if math.isinf(part):
+            return None, tau_max
+        return EventKind.SEPARATION, part
+
+    def grid_stick_event(self, joined: Segment, dynamics, phase0: float, direction: int,
+                         taus: np.ndarray) -> tuple[EventKind | None, float]:
+        """Next STICK event and its local time by the detection-grid scan (``None``, ``taus[-1]`` if none)."""
+        co, omega, counter = self.co, self.omega, self.evaluations
         xs, vs, accs = joined.states(taus)
         gx, gy, g0, gq = co.separation
         cos_phases = np.cos(phase0 + omega * taus)
@@ -425,45 +501,35 @@ class ReferenceIntegrator:
                                     self.eps_j)
 
         def speed_fn(tau: float) -> float:
+            counter.count += 1
             return direction * joined.state(tau)[1]
 
         def speed_rate_fn(tau: float) -> float:
+            counter.count += 1
             return direction * joined.state(tau)[2]
 
         def hold_fn(tau: float) -> float:
+            counter.count += 1
             x, v, _ = joined.state(tau)
             return -(gx * x + gy * v + g0 + gq * math.cos(phase0 + omega * tau))
 
         def hold_rate_fn(tau: float) -> float:
+            counter.count += 1
             _, v, a = joined.state(tau)
             return -(gx * v + gy * a - gq * omega * math.sin(phase0 + omega * tau))
 
-        event, tau_end = None, taus[-1]
         for k in np.union1d(candidate_steps(speed, speed_rate), candidate_steps(hold, hold_rate)):
             stop = first_downward_crossing(speed_fn, speed_rate_fn, taus[k], taus[k + 1], speed[k],
                                            speed[k + 1], speed_rate[k], speed_rate[k + 1], -self.eps_v, k == 0)
             part = first_downward_crossing(hold_fn, hold_rate_fn, taus[k], taus[k + 1], hold[k], hold[k + 1],
                                            hold_rate[k], hold_rate[k + 1], -self.eps_g, k == 0)
             if stop is not None or part is not None:
+                counter.count += k + 1  # a sequential scan stops at the step of the event
                 if part is not None and (stop is None or part <= stop):
-                    event, tau_end = EventKind.SEPARATION, part
-                else:
-                    event, tau_end = EventKind.ZERO_VELOCITY, stop
-                break
-        if self.in_window and not self.closing:
-            self.track_extremes(joined.state, dynamics, phase0, taus, tau_end)
-            self.accumulate_stick(joined, phase0, direction, taus, tau_end)
-        self.keep_piece(Piece(Mode.STICK, direction, self.time(s_anchor), self.time(s_anchor),
-                              self.time(s_anchor + tau_end), (joined,)))
-        x, y, _ = joined.state(tau_end)
-        self.s = s_anchor + tau_end if event is not None else self.T
-        self.x1 = self.x2 = x
-        self.y1 = self.y2 = y
-        if event == EventKind.SEPARATION:
-            self.separate()
-        elif event == EventKind.ZERO_VELOCITY:
-            self.y1 = self.y2 = 0.0
-            self.zero_velocity()
+                    return EventKind.SEPARATION, part
+                return EventKind.ZERO_VELOCITY, stop
+        counter.count += len(taus) - 1
+        return None, taus[-1]
 
     def accumulate_stick(self, joined: Segment, phase0: float, direction: int, taus: np.ndarray,
                          tau_end: float) -> None:
@@ -539,4 +605,7 @@ def integrate_reference(params: Parameters, initial: InitialState, settings: Int
     """
     settings = settings or IntegrateSettings()
     initial.check_against(params)
-    return ReferenceIntegrator(params, initial, settings, keep_pieces_from).integrate()
+    integrator = ReferenceIntegrator(params, initial, settings, keep_pieces_from)
+    run = integrator.integrate()
+    run.closed_form_evaluations = integrator.evaluations.count
+    return run

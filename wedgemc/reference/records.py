@@ -99,6 +99,8 @@ class ReferenceRun:
     events: list[EventRecord] = field(default_factory=list)
     pieces: list[Piece] = field(default_factory=list)
     total_events: int = 0
+    #: Closed-form evaluations (one segment at one time) spent locating events, whole run.
+    closed_form_evaluations: int = 0
 
     @property
     def window_mapping_labels(self) -> np.ndarray:

@@ -1,0 +1,286 @@
+"""Certified event detection: prove stretches of a segment event-free, locate roots by Hermite + Newton.
+
+Between events every event function ``F`` (gap, velocity, separation force) is a linear
+combination of a segment's closed form (``wedgemc.model.segments``): polynomial terms of
+degree <= 2, harmonic terms ``(P + tau G) cos(Omega tau) + (R + tau H) sin(Omega tau)`` and
+the homogeneous part ``e^{-lam tau} (p C(tau) + q S(tau))``. Its third derivative is again
+such a combination (the polynomial part drops out), so ``M >= max |F'''|`` over an interval
+follows from the term magnitudes alone (:func:`homogeneous_bound`, :func:`harmonic_bound`).
+
+**The bound.** With ``F0, F1, F2`` the value, slope and curvature at ``a`` and
+``M >= max |F'''|`` on ``[a, a + h]``, Taylor's theorem with the Lagrange remainder gives,
+for ``0 <= s <= h``::
+
+    F(a + s) >= L(s) = F0 + F1 s + F2 s^2 / 2 - M s^3 / 6
+    |F''(a + s) - F2| <= M s
+
+*Proof sketch.* ``F(a+s) = F0 + F1 s + F2 s^2/2 + F'''(xi) s^3/6`` for some ``xi`` in
+``(a, a+s)`` and ``|F'''(xi)| <= M``; the same argument one order lower bounds ``F''``.
+So ``[a, a + s]`` holds no downward crossing of ``F`` through the threshold while
+``L > threshold`` on it (:func:`certified_step`, the first root of the cubic ``L``), and
+``F`` has at most one extremum on ``[a, a + h]`` when ``|F2| > M h`` (``F''`` keeps its sign,
+so ``F'`` is monotone): then the two end values and slopes decide the interval exactly, as
+in the detection-grid scan, but with a proof instead of an assumption
+(:func:`unimodal_crossing`). :func:`first_crossing` walks a segment with these two tests,
+jumping as far as ``L`` allows and halving the trial step only where neither test decides;
+the floating-point error of the closed forms (~1e-16 of the term sizes) is covered by
+inflating ``M`` by :data:`BOUND_MARGIN` and by the event threshold of the caller.
+
+**Roots** are predicted by the cubic Hermite interpolant of the bracket's end values and
+slopes and finished by Newton's method on the analytic derivative, kept inside the
+bracket (:func:`refine_root`): typically two closed-form evaluations per root.
+
+Everything here is scalar arithmetic with bounded loops and no allocation, so that each
+function transcribes one to one into a Taichi ``ti.func``; the closed form itself enters as
+the ``evaluate(tau) -> (F, F', F'')`` and ``bound(t_lo, t_hi) -> M`` callables
+(README, *Certified event detection*).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+#: Relative inflation of every derivative bound: covers round-off in the bound itself.
+BOUND_MARGIN = 1e-6
+#: Bisection steps on the model cubic L (no closed-form evaluation involved).
+CUBIC_BISECTIONS = 60
+#: Newton / bisection steps of one root refinement, at most.
+ROOT_ITERATIONS = 60
+#: Trial steps of one scan, at most; beyond it :func:`first_crossing` gives up (returns NaN).
+MAX_SCAN_STEPS = 100000
+#: A certified jump shorter than this fraction of the trial step halves the trial step instead.
+ACCEPT_FRACTION = 0.5
+#: Halvings of the trial step below the initial one after which the end values decide anyway.
+MAX_HALVINGS = 40
+
+
+def homogeneous_bound(lam: float, disc: float, root: float, p: float, q: float, t_lo: float, t_hi: float) -> float:
+    """``max |e^{-lam tau} (p C(tau) + q S(tau))|`` over ``tau`` in ``[t_lo, t_hi]``, ``0 <= t_lo``, bounded above.
+
+    ``(C, S)`` is ``(cos, sin/root)`` (``disc < 0``), ``(cosh, sinh/root)`` (``disc > 0``) or
+    ``(1, tau)`` (``disc = 0``), ``root = sqrt|disc|``, ``lam >= 0``, ``lam^2 - disc >= 0``. Two valid
+    bounds are taken and the smaller kept: a robust one (``|C e^{-lam tau}| <= e^{r t_lo}``,
+    ``|S e^{-lam tau}| <= min(t_hi, 1/root) e^{r t_lo}`` with the slowest rate ``r``) and the
+    modal one (amplitude of each exponential mode times its decay at ``t_lo``), which is sharp
+    far from the critical point and lets a heavily damped fast mode drop out of the bound.
+    """
+    ap, aq = abs(p), abs(q)
+    if disc < 0.0:  # under-damped: e^{-lam tau} (p cos + q sin/root), amplitude hypot(p, q/root)
+        damp = math.exp(-lam * t_lo)
+        robust = ap + aq * min(t_hi, 1.0 / root)
+        modal = math.hypot(p, q / root)
+        return damp * min(robust, modal)
+    if disc > 0.0:  # over-damped: modes e^{r1 tau}, e^{r2 tau}, r1 = root - lam >= r2 = -(lam + root)
+        r1 = -(lam * lam - disc) / (lam + root)  # root - lam without cancellation
+        r2 = -(lam + root)
+        slow = math.exp(r1 * t_lo)
+        robust = slow * (ap + aq * min(t_hi, 0.5 / root))
+        modal = 0.5 * (abs(p + q / root) * slow + abs(p - q / root) * math.exp(r2 * t_lo))
+        return min(robust, modal)
+    return math.exp(-lam * t_lo) * (ap + aq * t_hi)  # critical: e^{-lam tau} (p + q tau)
+
+
+def harmonic_bound(P: float, R: float, G: float, H: float, Omega: float, order: int, t_hi: float) -> float:
+    """``max |d^n/dtau^n [(P + tau G) cos(Omega tau) + (R + tau H) sin(Omega tau)]|`` on ``[0, t_hi]``.
+
+    ``d^n [tau f] = tau f^(n) + n f^(n-1)`` and ``|f^(n)| <= hypot(G, H) Omega^n`` for the
+    harmonic ``f = G cos + H sin``; ``G = H = 0`` except at exact resonance.
+    """
+    power = Omega ** order
+    return math.hypot(P, R) * power + math.hypot(G, H) * (t_hi * power + order * Omega ** (order - 1))
+
+
+def next_derivative(p: float, q: float, lam: float, k: float) -> tuple[float, float]:
+    """``(p, q)`` of ``u^(n+1)`` from those of ``u^(n)`` for ``u'' + 2 lam u' + k u = 0``.
+
+    ``u^(n) = e^{-lam tau} (p C + q S)`` has ``u^(n)(0) = p`` and ``u^(n+1)(0) = q - lam p``;
+    the pair of the next derivative is ``(u^(n+1)(0), u^(n+2)(0) + lam u^(n+1)(0))``.
+    """
+    u_next = q - lam * p
+    return u_next, -(lam * u_next + k * p)
+
+
+def _model(F0: float, F1: float, F2: float, M: float, s: float) -> float:
+    return F0 + s * (F1 + s * (0.5 * F2 - s * M / 6.0))
+
+
+def certified_step(F0: float, F1: float, F2: float, M: float, h: float, threshold: float) -> float:
+    """Largest ``s`` in ``[0, h]`` with ``L(r) > threshold`` for every ``r`` in ``[0, s]``.
+
+    ``L(s) = F0 + F1 s + F2 s^2/2 - M s^3/6`` (module docstring). The cubic is split at its
+    critical points inside ``(0, h)`` into monotone pieces; on the first piece whose end
+    falls to the threshold the crossing is bisected, keeping the side where ``L`` is above.
+    Returns 0 when ``F0 <= threshold``.
+    """
+    G0 = F0 - threshold
+    if not G0 > 0.0:
+        return 0.0
+    # Critical points: roots of L'(s) = F1 + F2 s - (M/2) s^2, in increasing order.
+    c1, c2 = h, h
+    if M > 0.0:
+        d = F2 * F2 + 2.0 * M * F1
+        if d >= 0.0:
+            w = math.sqrt(d)
+            c1, c2 = (F2 - w) / M, (F2 + w) / M
+    elif F2 != 0.0:
+        c1 = -F1 / F2
+    ends = (min(max(c1, 0.0), h), min(max(c2, 0.0), h), h)
+    left = 0.0
+    for right in ends:
+        if right > left and _model(G0, F1, F2, M, right) <= 0.0:
+            lo, hi = left, right  # L(lo) > 0 >= L(hi), L monotone between
+            for _ in range(CUBIC_BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                if mid <= lo or mid >= hi:
+                    break
+                if _model(G0, F1, F2, M, mid) > 0.0:
+                    lo = mid
+                else:
+                    hi = mid
+            return lo
+        left = max(left, right)
+    return h
+
+
+def curvature_keeps_sign(F2: float, M: float, h: float) -> bool:
+    """``F''`` cannot change sign on ``[a, a + h]`` (so ``F`` has at most one extremum there)."""
+    return abs(F2) > M * h
+
+
+def hermite_root(a: float, b: float, ga: float, gb: float, dga: float, dgb: float) -> float:
+    """Root in ``(a, b)`` of the cubic Hermite interpolant of ``g`` (``ga`` and ``gb`` of opposite sign).
+
+    Newton on the cubic from the secant point, kept inside the bracket by bisection; no
+    evaluation of ``g`` itself.
+    """
+    h = b - a
+    m0, m1 = dga * h, dgb * h
+    # Hermite in u = (tau - a)/h: p(u) = ga + m0 u + c2 u^2 + c3 u^3.
+    c2 = 3.0 * (gb - ga) - 2.0 * m0 - m1
+    c3 = 2.0 * (ga - gb) + m0 + m1
+    lo, hi, sign_lo = 0.0, 1.0, ga > 0.0
+    u = ga / (ga - gb)
+    for _ in range(30):
+        pu = ga + u * (m0 + u * (c2 + u * c3))
+        if (pu > 0.0) == sign_lo:
+            lo = u
+        else:
+            hi = u
+        dpu = m0 + u * (2.0 * c2 + 3.0 * u * c3)
+        nxt = u - pu / dpu if dpu != 0.0 else 0.5 * (lo + hi)
+        if not (lo < nxt < hi):
+            nxt = 0.5 * (lo + hi)
+        if abs(nxt - u) <= 1e-13:
+            u = nxt
+            break
+        u = nxt
+    return a + h * u
+
+
+def refine_root(evaluate: Callable[[float], tuple[float, float, float]], order: int, a: float, b: float,
+                ga: float, gb: float, dga: float, dgb: float) -> float:
+    """Root of ``g = F^(order)`` (``order`` 0 or 1) in ``[a, b]``, ``g(a)`` and ``g(b)`` of opposite sign.
+
+    Hermite prediction (:func:`hermite_root`), then Newton on the analytic derivative
+    ``F^(order+1)``; a Newton step that leaves the current bracket is replaced by bisection.
+    Stops when the step falls below ~1e-15 (absolute, plus 4 ulp relative).
+    """
+    lo, hi, sign_lo = a, b, ga > 0.0
+    x = hermite_root(a, b, ga, gb, dga, dgb)
+    for _ in range(ROOT_ITERATIONS):
+        values = evaluate(x)
+        g, dg = values[order], values[order + 1]
+        if g == 0.0:
+            return x
+        if (g > 0.0) == sign_lo:
+            lo = x
+        else:
+            hi = x
+        tol = 1e-15 + 8.9e-16 * abs(x)
+        nxt = x - g / dg if dg != 0.0 else 0.5 * (lo + hi)
+        if not (lo <= nxt <= hi):
+            nxt = 0.5 * (lo + hi)
+        if abs(nxt - x) <= tol or hi - lo <= tol:
+            return nxt
+        x = nxt
+    return x
+
+
+def unimodal_crossing(evaluate: Callable[[float], tuple[float, float, float]], a: float, b: float,
+                      Fa: float, Fb: float, dFa: float, dFb: float, ddFa: float, ddFb: float,
+                      threshold_first: float) -> float:
+    """First downward crossing of zero in ``[a, b]`` when ``F`` has at most one extremum there; NaN if none.
+
+    The rule of the detection-grid scan (``wedgemc.reference.roots.first_downward_crossing``):
+    split at the extremum, and a piece holds a crossing when it ends below its threshold
+    (``threshold_first`` for the first piece, 0 after the extremum).
+    """
+    # Pieces (left, value, slope) -> (right, value, slope); the second is empty without a turn.
+    l0, v0, s0, r0, w0, t0 = a, Fa, dFa, b, Fb, dFb
+    l1, v1, s1, r1, w1, t1 = b, Fb, dFb, b, Fb, dFb
+    if dFa * dFb < 0.0:
+        turn = refine_root(evaluate, 1, a, b, dFa, dFb, ddFa, ddFb)
+        value_turn, slope_turn, _ = evaluate(turn)
+        r0, w0, t0 = turn, value_turn, slope_turn
+        l1, v1, s1 = turn, value_turn, slope_turn
+    if w0 < threshold_first:
+        return l0 if v0 <= 0.0 else refine_root(evaluate, 0, l0, r0, v0, w0, s0, t0)
+    if r1 > l1 and w1 < 0.0:
+        return l1 if v1 <= 0.0 else refine_root(evaluate, 0, l1, r1, v1, w1, s1, t1)
+    return math.nan
+
+
+def first_crossing(evaluate: Callable[[float], tuple[float, float, float]],
+                   bound: Callable[[float, float], float], start: float, end: float,
+                   F0: float, F1: float, F2: float, slope_given: float, threshold_at_anchor: float,
+                   initial_step: float) -> float:
+    """First time in ``[start, end]`` at which ``F`` falls through zero; ``inf`` if none, NaN if undecided.
+
+    Parameters
+    ----------
+    evaluate
+        ``tau -> (F, F', F'')`` from the closed form.
+    bound
+        ``(t_lo, t_hi) -> M >= max |F'''|`` on ``[t_lo, t_hi]``.
+    start, end
+        The stretch to scan (the segment's anchor and the end of the forcing period).
+    F0, F1, F2
+        ``F, F', F''`` at ``start``; ``slope_given`` is the slope the crossing rule uses there
+        (``wedgemc.reference.roots.anchor_slope``: round-off slopes take the curvature's sign).
+    threshold_at_anchor
+        ``-eps``: right after the anchoring event ``F`` must fall below it to count.
+    initial_step
+        First trial step (the detection grid's step is a good one); it doubles after every
+        full certified jump and halves where neither test decides.
+    """
+    a, Fa, dFa, ddFa, slope_a = start, F0, F1, F2, slope_given
+    threshold = threshold_at_anchor
+    h = initial_step
+    halvings = 0
+    for _ in range(MAX_SCAN_STEPS):
+        if a >= end:
+            return math.inf
+        if Fa <= threshold:
+            return a
+        h = min(h, end - a)
+        b = a + h
+        M = bound(a, b) * (1.0 + BOUND_MARGIN)
+        s = certified_step(Fa, dFa, ddFa, M, h, threshold)
+        if s >= ACCEPT_FRACTION * h:  # jump: proven free of a crossing on [a, a + s]
+            a = b if s >= h else a + s
+            Fa, dFa, ddFa = evaluate(a)
+            slope_a, threshold, halvings = dFa, 0.0, 0
+            h = 2.0 * h if s >= h else h
+            continue
+        if curvature_keeps_sign(ddFa, M, h) or halvings >= MAX_HALVINGS:
+            Fb, dFb, ddFb = evaluate(b)
+            hit = unimodal_crossing(evaluate, a, b, Fa, Fb, slope_a, dFb, ddFa, ddFb, threshold)
+            if not math.isnan(hit):
+                return hit
+            a, Fa, dFa, ddFa, slope_a, threshold, halvings = b, Fb, dFb, ddFb, dFb, 0.0, 0
+            h = 2.0 * h
+            continue
+        h *= 0.5
+        halvings += 1
+    return math.nan
