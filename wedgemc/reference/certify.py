@@ -21,7 +21,9 @@ So ``[a, a + s]`` holds no downward crossing of ``F`` through the threshold whil
 ``F`` has at most one extremum on ``[a, a + h]`` when ``|F2| > M h`` (``F''`` keeps its sign,
 so ``F'`` is monotone): then the two end values and slopes decide the interval exactly, as
 in the detection-grid scan, but with a proof instead of an assumption
-(:func:`unimodal_crossing`). :func:`first_crossing` walks a segment with these two tests,
+(:func:`unimodal_crossing`). A third, zeroth-order test is the envelope: the polynomial
+part's minimum minus the amplitudes of the harmonic and homogeneous terms bounds ``F``
+from below on any interval. :func:`first_crossing` walks a segment with these two tests,
 jumping as far as ``L`` allows and halving the trial step only where neither test decides;
 the floating-point error of the closed forms (~1e-16 of the term sizes) is covered by
 inflating ``M`` by :data:`BOUND_MARGIN` and by the event threshold of the caller.
@@ -32,7 +34,7 @@ bracket (:func:`refine_root`): typically two closed-form evaluations per root.
 
 Everything here is scalar arithmetic with bounded loops and no allocation, so that each
 function transcribes one to one into a Taichi ``ti.func``; the closed form itself enters as
-the ``evaluate(tau) -> (F, F', F'')`` and ``bound(t_lo, t_hi) -> M`` callables
+the ``evaluate(tau) -> (F, F', F'')``, ``bound(t_lo, t_hi) -> M`` and ``envelope`` callables
 (README, *Certified event detection*).
 """
 
@@ -51,6 +53,10 @@ ROOT_ITERATIONS = 60
 MAX_SCAN_STEPS = 100000
 #: A certified jump shorter than this fraction of the trial step halves the trial step instead.
 ACCEPT_FRACTION = 0.5
+#: Safety factor on Halley's error estimate before a step is accepted without a further evaluation.
+HALLEY_SAFETY = 100.0
+#: Growth of the trial step after a full jump: halving is free of closed-form evaluations, so trial steps are bold.
+GROWTH = 4.0
 #: Halvings of the trial step below the initial one after which the end values decide anyway.
 MAX_HALVINGS = 40
 
@@ -89,6 +95,14 @@ def harmonic_bound(P: float, R: float, G: float, H: float, Omega: float, order: 
     """
     power = Omega ** order
     return math.hypot(P, R) * power + math.hypot(G, H) * (t_hi * power + order * Omega ** (order - 1))
+
+
+def quadratic_minimum(c0: float, c1: float, c2: float, t_lo: float, t_hi: float) -> float:
+    """``min (c0 + c1 tau + c2 tau^2 / 2)`` over ``[t_lo, t_hi]`` (the polynomial part of an event function)."""
+    low = min(c0 + t_lo * (c1 + 0.5 * c2 * t_lo), c0 + t_hi * (c1 + 0.5 * c2 * t_hi))
+    if c2 > 0.0 and t_lo < -c1 / c2 < t_hi:
+        low = min(low, c0 - 0.5 * c1 * c1 / c2)
+    return low
 
 
 def next_derivative(p: float, q: float, lam: float, k: float) -> tuple[float, float]:
@@ -148,30 +162,38 @@ def curvature_keeps_sign(F2: float, M: float, h: float) -> bool:
     return abs(F2) > M * h
 
 
-def hermite_root(a: float, b: float, ga: float, gb: float, dga: float, dgb: float) -> float:
-    """Root in ``(a, b)`` of the cubic Hermite interpolant of ``g`` (``ga`` and ``gb`` of opposite sign).
+def hermite_root(a: float, b: float, ga: float, gb: float, dga: float, dgb: float,
+                 d2ga: float, d2gb: float, quintic: bool) -> float:
+    """Root in ``(a, b)`` of the Hermite interpolant of ``g`` (``ga`` and ``gb`` of opposite sign).
 
-    Newton on the cubic from the secant point, kept inside the bracket by bisection; no
-    evaluation of ``g`` itself.
+    The quintic matches value, slope and curvature at both ends (``quintic``), the cubic
+    value and slope. Newton on the polynomial from the secant point, kept inside the
+    bracket by bisection; no evaluation of ``g`` itself.
     """
     h = b - a
-    m0, m1 = dga * h, dgb * h
-    # Hermite in u = (tau - a)/h: p(u) = ga + m0 u + c2 u^2 + c3 u^3.
-    c2 = 3.0 * (gb - ga) - 2.0 * m0 - m1
-    c3 = 2.0 * (ga - gb) + m0 + m1
+    dy, m0, m1 = gb - ga, dga * h, dgb * h
+    # p(u) = ga + m0 u + c2 u^2 + c3 u^3 + c4 u^4 + c5 u^5 with u = (tau - a)/h.
+    if quintic:
+        k0, k1 = d2ga * h * h, d2gb * h * h
+        c2 = 0.5 * k0
+        c3 = 10.0 * dy - 6.0 * m0 - 4.0 * m1 - 1.5 * k0 + 0.5 * k1
+        c4 = -15.0 * dy + 8.0 * m0 + 7.0 * m1 + 1.5 * k0 - k1
+        c5 = 6.0 * dy - 3.0 * m0 - 3.0 * m1 - 0.5 * k0 + 0.5 * k1
+    else:
+        c2, c3, c4, c5 = 3.0 * dy - 2.0 * m0 - m1, -2.0 * dy + m0 + m1, 0.0, 0.0
     lo, hi, sign_lo = 0.0, 1.0, ga > 0.0
     u = ga / (ga - gb)
-    for _ in range(30):
-        pu = ga + u * (m0 + u * (c2 + u * c3))
+    for _ in range(40):
+        pu = ga + u * (m0 + u * (c2 + u * (c3 + u * (c4 + u * c5))))
         if (pu > 0.0) == sign_lo:
             lo = u
         else:
             hi = u
-        dpu = m0 + u * (2.0 * c2 + 3.0 * u * c3)
+        dpu = m0 + u * (2.0 * c2 + u * (3.0 * c3 + u * (4.0 * c4 + u * 5.0 * c5)))
         nxt = u - pu / dpu if dpu != 0.0 else 0.5 * (lo + hi)
         if not (lo < nxt < hi):
             nxt = 0.5 * (lo + hi)
-        if abs(nxt - u) <= 1e-13:
+        if abs(nxt - u) <= 1e-14:
             u = nxt
             break
         u = nxt
@@ -179,15 +201,21 @@ def hermite_root(a: float, b: float, ga: float, gb: float, dga: float, dgb: floa
 
 
 def refine_root(evaluate: Callable[[float], tuple[float, float, float]], order: int, a: float, b: float,
-                ga: float, gb: float, dga: float, dgb: float) -> float:
+                ga: float, gb: float, dga: float, dgb: float, d2ga: float, d2gb: float, M: float = math.inf) -> float:
     """Root of ``g = F^(order)`` (``order`` 0 or 1) in ``[a, b]``, ``g(a)`` and ``g(b)`` of opposite sign.
 
-    Hermite prediction (:func:`hermite_root`), then Newton on the analytic derivative
-    ``F^(order+1)``; a Newton step that leaves the current bracket is replaced by bisection.
-    Stops when the step falls below ~1e-15 (absolute, plus 4 ulp relative).
+    Hermite prediction (:func:`hermite_root`: quintic for ``F`` itself, whose curvature the
+    closed form gives for free; cubic for ``F'``), then Halley's (``order`` 0) or Newton's
+    (``order`` 1) method on the analytic derivatives; a step that leaves the current bracket
+    is replaced by bisection. Stops when a step falls below ~1e-15 (absolute, plus 4 ulp
+    relative) or stops shrinking (the function's round-off is reached); for ``F`` itself also
+    when Halley's error estimate ``K d^3`` of the step ``d`` is below that tolerance, with
+    ``K = F''^2 / (4 F'^2) + M / (6 |F'|)`` from ``M >= |F'''|``, so that a good Hermite
+    prediction costs a single evaluation.
     """
     lo, hi, sign_lo = a, b, ga > 0.0
-    x = hermite_root(a, b, ga, gb, dga, dgb)
+    x = hermite_root(a, b, ga, gb, dga, dgb, d2ga, d2gb, order == 0)
+    previous = math.inf
     for _ in range(ROOT_ITERATIONS):
         values = evaluate(x)
         g, dg = values[order], values[order + 1]
@@ -197,42 +225,70 @@ def refine_root(evaluate: Callable[[float], tuple[float, float, float]], order: 
             lo = x
         else:
             hi = x
-        tol = 1e-15 + 8.9e-16 * abs(x)
-        nxt = x - g / dg if dg != 0.0 else 0.5 * (lo + hi)
+        if order == 0:  # Halley: F'' comes with every evaluation
+            den = 2.0 * dg * dg - g * values[2]
+            nxt = x - 2.0 * g * dg / den if den != 0.0 else 0.5 * (lo + hi)
+        else:
+            nxt = x - g / dg if dg != 0.0 else 0.5 * (lo + hi)
         if not (lo <= nxt <= hi):
             nxt = 0.5 * (lo + hi)
-        if abs(nxt - x) <= tol or hi - lo <= tol:
+        step = abs(nxt - x)
+        tol = 1e-15 + 8.9e-16 * abs(x)
+        if step <= tol or hi - lo <= tol or step > 0.5 * previous:
             return nxt
-        x = nxt
+        if order == 0 and dg != 0.0:
+            K = 0.25 * (values[2] / dg) ** 2 + M / (6.0 * abs(dg))
+            if HALLEY_SAFETY * K * step ** 3 <= tol:
+                return nxt
+        previous, x = step, nxt
     return x
 
 
 def unimodal_crossing(evaluate: Callable[[float], tuple[float, float, float]], a: float, b: float,
                       Fa: float, Fb: float, dFa: float, dFb: float, ddFa: float, ddFb: float,
-                      threshold_first: float) -> float:
+                      threshold_first: float, M: float = math.inf) -> float:
     """First downward crossing of zero in ``[a, b]`` when ``F`` has at most one extremum there; NaN if none.
 
     The rule of the detection-grid scan (``wedgemc.reference.roots.first_downward_crossing``):
     split at the extremum, and a piece holds a crossing when it ends below its threshold
-    (``threshold_first`` for the first piece, 0 after the extremum).
+    (``threshold_first`` for the first piece, 0 after the extremum). The extremum is located
+    only where the end values leave the answer open: with ``F(a) > 0`` and ``F(b)`` below
+    the piece's threshold the root in ``[a, b]`` is unique (after a maximum ``F`` falls once;
+    a minimum below ``F(b) < 0`` is followed by a rise that stays below zero).
     """
-    # Pieces (left, value, slope) -> (right, value, slope); the second is empty without a turn.
-    l0, v0, s0, r0, w0, t0 = a, Fa, dFa, b, Fb, dFb
-    l1, v1, s1, r1, w1, t1 = b, Fb, dFb, b, Fb, dFb
-    if dFa * dFb < 0.0:
-        turn = refine_root(evaluate, 1, a, b, dFa, dFb, ddFa, ddFb)
-        value_turn, slope_turn, _ = evaluate(turn)
-        r0, w0, t0 = turn, value_turn, slope_turn
-        l1, v1, s1 = turn, value_turn, slope_turn
-    if w0 < threshold_first:
-        return l0 if v0 <= 0.0 else refine_root(evaluate, 0, l0, r0, v0, w0, s0, t0)
-    if r1 > l1 and w1 < 0.0:
-        return l1 if v1 <= 0.0 else refine_root(evaluate, 0, l1, r1, v1, w1, s1, t1)
+    if dFa * dFb >= 0.0:  # monotone
+        if Fb < threshold_first:
+            return a if Fa <= 0.0 else refine_root(evaluate, 0, a, b, Fa, Fb, dFa, dFb, ddFa, ddFb, M)
+        return math.nan
+    if dFa > 0.0:  # a maximum: only the falling piece (threshold 0) can cross
+        if not Fb < 0.0:
+            return math.nan
+        if Fa > 0.0:
+            return refine_root(evaluate, 0, a, b, Fa, Fb, dFa, dFb, ddFa, ddFb, M)
+        turn = refine_root(evaluate, 1, a, b, dFa, dFb, ddFa, ddFb, 0.0, 0.0)
+        value_turn, slope_turn, curvature_turn = evaluate(turn)
+        if value_turn <= 0.0:
+            return turn
+        return refine_root(evaluate, 0, turn, b, value_turn, Fb, slope_turn, dFb, curvature_turn, ddFb, M)
+    # a minimum: the falling piece crosses if the minimum is below the first threshold
+    if Fb < threshold_first:
+        return a if Fa <= 0.0 else refine_root(evaluate, 0, a, b, Fa, Fb, dFa, dFb, ddFa, ddFb, M)
+    turn = refine_root(evaluate, 1, a, b, dFa, dFb, ddFa, ddFb, 0.0, 0.0)
+    value_turn, slope_turn, curvature_turn = evaluate(turn)
+    if value_turn < threshold_first:
+        if Fa <= 0.0:
+            return a
+        return refine_root(evaluate, 0, a, turn, Fa, value_turn, dFa, slope_turn, ddFa, curvature_turn, M)
+    if Fb < 0.0:  # the minimum lies in [threshold, 0): the rising piece ends below zero
+        if value_turn <= 0.0:
+            return turn
+        return refine_root(evaluate, 0, turn, b, value_turn, Fb, slope_turn, dFb, curvature_turn, ddFb, M)
     return math.nan
 
 
 def first_crossing(evaluate: Callable[[float], tuple[float, float, float]],
-                   bound: Callable[[float, float], float], start: float, end: float,
+                   bound: Callable[[float, float], float], envelope: Callable[[float, float], float],
+                   start: float, end: float,
                    F0: float, F1: float, F2: float, slope_given: float, threshold_at_anchor: float,
                    initial_step: float) -> float:
     """First time in ``[start, end]`` at which ``F`` falls through zero; ``inf`` if none, NaN if undecided.
@@ -243,6 +299,9 @@ def first_crossing(evaluate: Callable[[float], tuple[float, float, float]],
         ``tau -> (F, F', F'')`` from the closed form.
     bound
         ``(t_lo, t_hi) -> M >= max |F'''|`` on ``[t_lo, t_hi]``.
+    envelope
+        ``(t_lo, t_hi) ->`` a lower bound of ``F`` on ``[t_lo, t_hi]`` (polynomial part minus
+        the amplitudes of the other terms): far from zero it proves long stretches at once.
     start, end
         The stretch to scan (the segment's anchor and the end of the forcing period).
     F0, F1, F2
@@ -264,6 +323,8 @@ def first_crossing(evaluate: Callable[[float], tuple[float, float, float]],
         if Fa <= threshold:
             return a
         h = min(h, end - a)
+        if envelope(a, end) > threshold:  # proven free up to the end of the stretch
+            return math.inf
         b = a + h
         M = bound(a, b) * (1.0 + BOUND_MARGIN)
         s = certified_step(Fa, dFa, ddFa, M, h, threshold)
@@ -271,15 +332,18 @@ def first_crossing(evaluate: Callable[[float], tuple[float, float, float]],
             a = b if s >= h else a + s
             Fa, dFa, ddFa = evaluate(a)
             slope_a, threshold, halvings = dFa, 0.0, 0
-            h = 2.0 * h if s >= h else h
+            h = GROWTH * h if s >= h else h
             continue
         if curvature_keeps_sign(ddFa, M, h) or halvings >= MAX_HALVINGS:
             Fb, dFb, ddFb = evaluate(b)
-            hit = unimodal_crossing(evaluate, a, b, Fa, Fb, slope_a, dFb, ddFa, ddFb, threshold)
+            # The same bound expanded backwards from b: F(b - r) >= Fb - F'(b) r + F''(b) r^2/2 - M r^3/6.
+            covered = s + certified_step(Fb, -dFb, ddFb, M, h, 0.0) >= h
+            hit = math.nan if covered else unimodal_crossing(evaluate, a, b, Fa, Fb, slope_a, dFb, ddFa, ddFb,
+                                                             threshold, M)
             if not math.isnan(hit):
                 return hit
             a, Fa, dFa, ddFa, slope_a, threshold, halvings = b, Fb, dFb, ddFb, dFb, 0.0, 0
-            h = 2.0 * h
+            h = GROWTH * h
             continue
         h *= 0.5
         halvings += 1

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 from wedgemc.model.coefficients import Dynamics
 from wedgemc.model.segments import Segment
-from wedgemc.reference.certify import harmonic_bound, homogeneous_bound, next_derivative
+from wedgemc.reference.certify import harmonic_bound, homogeneous_bound, next_derivative, quadratic_minimum
 
 
 @dataclass
@@ -56,6 +56,14 @@ class GapFunction:
         x1, v1, a1 = self.bolster.state(tau)
         x2, v2, a2 = self.wedge.state(tau)
         return x1 - x2, v1 - v2, a1 - a2
+
+    def envelope(self, t_lo: float, t_hi: float) -> float:
+        c1, c2 = self.bolster.coefficients, self.wedge.coefficients
+        P, R, G, H, Omega = self.harmonic
+        return (quadratic_minimum(c1.beta0 - c2.beta0, c1.beta1 - c2.beta1, c1.beta2 - c2.beta2, t_lo, t_hi)
+                - harmonic_bound(P, R, G, H, Omega, 0, t_hi)
+                - homogeneous_bound(c1.lam, c1.disc, c1.root, c1.p0, c1.q0, t_lo, t_hi)
+                - homogeneous_bound(c2.lam, c2.disc, c2.root, c2.p0, c2.q0, t_lo, t_hi))
 
     def bound(self, t_lo: float, t_hi: float) -> float:
         c1, c2 = self.bolster.coefficients, self.wedge.coefficients
@@ -94,6 +102,22 @@ class StickFunctions:
         return (-(gx * x + gy * v + self.g0 + gq * math.cos(phase)),
                 -(gx * v + gy * a - gq * omega * math.sin(phase)),
                 -(gx * a + gy * jerk - gq * omega * omega * math.cos(phase)))
+
+    def envelope_speed(self, t_lo: float, t_hi: float) -> float:
+        co, s = self.joined.coefficients, self.direction
+        return (quadratic_minimum(s * co.beta1, s * co.beta2, 0.0, t_lo, t_hi)
+                - harmonic_bound(co.Ph, co.Rh, co.G, co.H, co.Omega, 1, t_hi)
+                - homogeneous_bound(co.lam, co.disc, co.root, co.p1, co.q1, t_lo, t_hi))
+
+    def envelope_hold(self, t_lo: float, t_hi: float) -> float:
+        co, gx, gy = self.joined.coefficients, self.gx, self.gy
+        return (quadratic_minimum(-(gx * co.beta0 + gy * co.beta1 + self.g0), -(gx * co.beta1 + gy * co.beta2),
+                                  -gx * co.beta2, t_lo, t_hi)
+                - abs(gx) * harmonic_bound(co.Ph, co.Rh, co.G, co.H, co.Omega, 0, t_hi)
+                - abs(gy) * harmonic_bound(co.Ph, co.Rh, co.G, co.H, co.Omega, 1, t_hi)
+                - abs(self.gq)
+                - homogeneous_bound(co.lam, co.disc, co.root, gx * co.p0 + gy * co.p1, gx * co.q0 + gy * co.q1,
+                                    t_lo, t_hi))
 
     def bound_speed(self, t_lo: float, t_hi: float) -> float:
         co = self.joined.coefficients

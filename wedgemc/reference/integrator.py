@@ -399,8 +399,8 @@ class ReferenceIntegrator:
         z, rate = self.x1 - self.x2, self.y1 - self.y2
         curvature = (co.bolster.acceleration(self.x1, self.y1, cos_phase)
                      - co.wedge.acceleration(self.x2, self.y2, cos_phase))
-        return first_crossing(gap.evaluate, gap.bound, 0.0, tau_max, z, rate, curvature,
-                              anchor_slope(rate, curvature, self.eps_v), -self.eps_z, self.h)
+        return first_crossing(gap.evaluate, gap.bound, gap.envelope, 0.0, tau_max, z, rate, curvature,
+                              anchor_slope(rate, curvature, self.eps_v), -self.eps_z, tau_max)
 
     def track_free_extremes(self, bolster: Segment, taus: np.ndarray, tau_end: float) -> None:
         if self.in_window and not self.closing:
@@ -467,13 +467,13 @@ class ReferenceIntegrator:
         jerk = -dynamics.Q * omega * sin_phase - dynamics.c * a - dynamics.k * v
         hold = (-(gx * x + gy * v + g0 + gq * cos_phase), -(gx * v + gy * a - gq * omega * sin_phase),
                 -(gx * a + gy * jerk - gq * omega ** 2 * cos_phase))
-        part = first_crossing(functions.evaluate_hold, functions.bound_hold, 0.0, tau_max, *hold,
-                              anchor_slope(hold[1], hold[2], self.eps_j), -self.eps_g, self.h)
+        part = first_crossing(functions.evaluate_hold, functions.bound_hold, functions.envelope_hold, 0.0, tau_max, *hold,
+                              anchor_slope(hold[1], hold[2], self.eps_j), -self.eps_g, tau_max)
         if math.isnan(part):
             return None
         speed = (direction * v, direction * a, direction * jerk)
-        stop = first_crossing(functions.evaluate_speed, functions.bound_speed, 0.0, min(part, tau_max), *speed,
-                              anchor_slope(speed[1], speed[2], self.eps_g), -self.eps_v, self.h)
+        stop = first_crossing(functions.evaluate_speed, functions.bound_speed, functions.envelope_speed, 0.0, min(part, tau_max), *speed,
+                              anchor_slope(speed[1], speed[2], self.eps_g), -self.eps_v, tau_max)
         if math.isnan(stop):
             return None
         if stop < part:  # ties go to the separation, as in the grid scan
