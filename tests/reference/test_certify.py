@@ -212,3 +212,53 @@ def test_grid_scan_misses_the_dip_that_first_crossing_finds():
     assert 0.0 < hit < step
     assert abs(gap.evaluate(hit)[0]) < 1e-13
     assert gap.evaluate(hit)[1] < 0.0
+
+
+# ---------------------------------------------------------------- agreement with the grid
+from tests.golden import assert_matches_golden, load_cases  # noqa: E402
+from wedgemc.orbit import simulate  # noqa: E402
+
+CASES = load_cases()
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.case_id for c in CASES])
+def test_certified_reproduces_golden_case_and_grid_events(case):
+    results = {}
+    for detection in ("grid", "certified"):
+        integrate = dataclasses.replace(case.integrate, detection=detection)
+        results[detection] = simulate(case.params, case.initial, engine="reference", integrate=integrate,
+                                      classify=case.classify)
+    certified, grid = results["certified"], results["grid"]
+    assert_matches_golden(case, certified.summary, certified.last_period_events())
+    if case.row["status"] == "periodic":  # settled: same word, same events
+        assert certified.summary["structure"] == grid.summary["structure"]
+        a, b = certified.last_period_events(), grid.last_period_events()
+        assert list(a["event"]) == list(b["event"])
+        np.testing.assert_allclose(a["t"], b["t"], rtol=0, atol=1e-9)
+
+
+def _both_detections(row: dict) -> tuple[dict, dict]:
+    from tests.engine.crosscheck import reference_orbit
+    out = []
+    for detection in ("grid", "certified"):
+        out.append(reference_orbit((row, dict(transient_periods=100, record_periods=16, detection=detection))))
+    return out[0], out[1]
+
+
+def test_certified_classifies_random_instances_like_the_grid():
+    """~100 random instances of both sets: rows periodic under both detections agree in word and events."""
+    import multiprocessing
+
+    from tests.engine.crosscheck import random_instances
+
+    rows = random_instances(100, seed=31).drop(columns=["set"]).to_dict(orient="records")
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        pairs = pool.map(_both_detections, rows, chunksize=5)
+    settled = 0
+    for (grid, grid_t, _), (cert, cert_t, _) in pairs:
+        if grid["status"] == cert["status"] == "periodic":
+            settled += 1
+            assert cert["structure"] == grid["structure"]
+            assert cert["period"] == grid["period"]
+            np.testing.assert_allclose(cert_t, grid_t, rtol=0, atol=1e-8)
+    assert settled >= 30  # 36 of 100 settle in 100 transient periods under both (seed 31)
