@@ -300,7 +300,7 @@ def test_full_config_round_trip(tmp_path):
     assert data["vary"]["x2_0"] == {"dist": "choice", "values": [-0.1, -0.05, 0.0]}
     assert data["initial"] == {"t0": 0.0, "x1": 0.0, "y1": 0.0, "x2": -0.1, "y2": 0.0, "mode": "auto"}
     assert data["integrate"] == {"transient_periods": 100, "record_periods": 16, "steps_per_period": 256,
-                                 "v_stick_tol": 1e-5, "max_events_per_period": 20000}
+                                 "v_stick_tol": 1e-5, "max_events_per_period": 20000, "detection": "grid"}
     assert data["classify"] == {"max_period": 8, "periodicity_tol": 1e-6, "refine": False}
     assert data["atlas"] == {"axes": ["theta", "mu"], "bins": [20, 10]}
     assert data["report"] == {"stuck_free_threshold": 0.05}
