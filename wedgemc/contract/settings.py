@@ -11,6 +11,8 @@ from wedgemc.errors import ConfigError, unknown_key_error
 
 #: The value of ``[integrate] transient_periods`` that selects the settling rule.
 AUTO_TRANSIENT = "auto"
+#: Values of ``[integrate] detection``.
+DETECTION_METHODS = ("grid", "certified")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -39,6 +41,11 @@ class IntegrateSettings:
         Capture tolerance on the post-impact relative velocity (README, *Events and transitions*), > 0.
     max_events_per_period
         Event budget per forcing period; exceeding it ends the run as ``unconverged``.
+    detection
+        How events are searched between two of them: ``"grid"`` (every detection step is
+        scanned) or ``"certified"`` (stretches proven free of events by a derivative bound
+        are jumped; README, *Certified event detection*). The reference integrator honours
+        both; the Taichi kernel scans the grid for now.
     """
 
     transient_periods: int | str = 200
@@ -47,6 +54,7 @@ class IntegrateSettings:
     steps_per_period: int = 256
     v_stick_tol: float = 1e-5
     max_events_per_period: int = 20000
+    detection: str = "grid"
 
     def __post_init__(self) -> None:
         if self.transient_periods != AUTO_TRANSIENT:
@@ -62,6 +70,9 @@ class IntegrateSettings:
         if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0:
             raise ConfigError("integrate.v_stick_tol", tol, "a finite velocity tolerance > 0 (default 1e-5)")
         object.__setattr__(self, "v_stick_tol", float(tol))
+        if not isinstance(self.detection, str) or self.detection not in DETECTION_METHODS:
+            raise ConfigError("integrate.detection", self.detection,
+                              " or ".join(f'"{name}"' for name in DETECTION_METHODS) + ' (default "grid")')
 
     @property
     def auto_transient(self) -> bool:

@@ -103,6 +103,8 @@ class ReferenceRun:
     transient_used: int = 0
     #: The settling rule's verdict (``"auto"`` transient only, else ``None``).
     settling: SettlingOutcome | None = None
+    #: Closed-form evaluations (one segment at one time) spent locating events, whole run.
+    closed_form_evaluations: int = 0
 
     @property
     def window_mapping_labels(self) -> np.ndarray:
