@@ -111,7 +111,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     handlers = {"bench": _bench, "orbit": _orbit, "study": _study, "continue": _continue, "report": _report,
                 "validate": _validate}
     try:
-        return handlers[args.command](args)
+        code = handlers[args.command](args)
+        sys.stdout.flush()  # here, so that a closed pipe is caught below and not at exit
+        return code
+    except BrokenPipeError:
+        # The reader went away (`wedgemc validate X | head`): stop quietly, like any Unix tool.
+        _discard_stdout()
+        return EXIT_FAILURE
     except ConfigError as error:
         print(f"wedgemc: config error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -124,6 +130,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception:  # a runtime failure: say so with the traceback, exit 1
         traceback.print_exc()
         return EXIT_FAILURE
+
+
+def _discard_stdout() -> None:
+    """Point stdout at /dev/null, so that flushing it at exit raises no second BrokenPipeError."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
 
 
 # --------------------------------------------------------------------- orbit
@@ -268,18 +284,12 @@ def _validate(args: argparse.Namespace) -> int:
     from wedgemc.study.config import load_config
 
     config = load_config(args.config)
-    resolved = config.resolved()
     if args.json:
-        print(json.dumps(resolved, indent=2, default=str))
+        print(json.dumps(config.resolved(), indent=2, default=str))
         return EXIT_OK
-    print(f"{args.config}: valid (sha256 {config.sha256()[:16]}...)")
-    for table, values in resolved.items():
-        print(f"[{table}]")
-        if isinstance(values, dict):
-            for key, value in values.items():
-                print(f"  {key} = {value!r}")
-        else:
-            print(f"  {values!r}")
+    # TOML comments, then the resolved config as TOML: the output is itself a valid config.
+    print(f"# {args.config}: valid\n# sha256 {config.sha256()} (what determines the results)\n")
+    print(config.to_toml(), end="")
     return EXIT_OK
 
 

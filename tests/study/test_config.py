@@ -109,6 +109,9 @@ ERROR_CASES = [
     ("seed-string", with_tables(study={"name": "t", "seed": "1"}), "study.seed"),
     ("instances-zero", with_tables(study={"name": "t", "seed": 1, "instances": 0}), "study.instances"),
     ("instances-bool", with_tables(study={"name": "t", "seed": 1, "instances": True}), "study.instances"),
+    ("instances-without-vary", with_tables(study={"name": "t", "seed": 1, "instances": 5}), "study.instances"),
+    ("instances-empty-vary", with_tables(study={"name": "t", "seed": 1, "instances": 5}, vary={}),
+     "study.instances"),
     ("sampler-unknown", with_tables(study={"name": "t", "seed": 1, "sampler": "halton"}), "study.sampler"),
     ("table-missing", with_tables(study={"name": "t", "seed": 1, "sampler": "table"}), "study.table"),
     ("table-not-found", with_tables(study={"name": "t", "seed": 1, "sampler": "table",
@@ -210,7 +213,8 @@ ERROR_CASES = [
     ("sens-method", with_tables(vary=U2, sensitivity={"method": "fast"}), "sensitivity.method"),
     ("sens-no-vary", with_tables(study={"name": "t", "seed": 1, "sampler": "sobol"},
                                  sensitivity={"method": "sobol"}), "sensitivity"),
-    ("sens-sampler-sobol", with_tables(vary=U2, sensitivity={"method": "sobol"}), "study.sampler"),
+    ("sens-sampler-sobol", with_tables(study={"name": "t", "seed": 1, "sampler": "random"}, vary=U2,
+                                       sensitivity={"method": "sobol"}), "study.sampler"),
     ("sens-sampler-morris", with_tables(study={"name": "t", "seed": 1, "sampler": "lhs"}, vary=U2,
                                         sensitivity={"method": "morris"}), "study.sampler"),
     ("sens-output", with_tables(study={"name": "t", "seed": 1, "sampler": "sobol"}, vary=U2,
@@ -318,7 +322,8 @@ def test_full_config_round_trip(tmp_path):
 
 def test_defaults_filled_in():
     config = parse_config(BASE)
-    assert config.study.instances == 1000 and config.study.sampler == "random"
+    assert config.study.instances == 1 and config.study.sampler == "random"   # nothing varies: one instance
+    assert parse_config(with_tables(vary=U2)).study.instances == 1000
     assert config.study.output == Path("runs/t")
     assert config.params.as_dict() == PRESETS["generic"]
     assert config.vary == () and config.initial is None
@@ -354,8 +359,9 @@ def test_sha256_leaves_out_where_and_how_it_runs():
     base = parse_config(BASE)
     assert ("study", "output") in HASH_EXCLUDED
     assert base.with_overrides(output="elsewhere", backend="dask").sha256() == base.sha256()
-    assert base.with_overrides(instances=10).sha256() != base.sha256()
-    assert base.with_overrides(arch="cuda").sha256() != base.sha256()
+    varied = parse_config(with_tables(vary=U2))
+    assert varied.with_overrides(instances=10).sha256() != varied.sha256()
+    assert base.with_overrides(arch="cuda").sha256() == base.sha256()   # recorded per run, not hashed
 
 
 def test_sha256_sees_vary_order():
@@ -469,3 +475,27 @@ def test_sections_are_frozen_and_validated_directly():
         VarySpec(name="e", low=0.1, high=2.0)
     with pytest.raises(ConfigError, match="vary.mu.n"):
         StudyConfig(study=config.study, vary=(VarySpec(name="mu", low=0.1, high=0.2, n=3),))
+
+
+def test_without_vary_a_study_is_one_instance():
+    """Nothing varies: every instance would be the same, so there is one, and asking for more
+    is an error that says why."""
+    assert parse_config(BASE).study.instances == 1
+    assert parse_config(with_tables(vary={})).study.instances == 1
+    assert parse_config(with_tables(study={"name": "t", "seed": 1, "instances": 1})).study.instances == 1
+    with pytest.raises(ConfigError) as info:
+        parse_config(with_tables(study={"name": "t", "seed": 1, "instances": 500}))
+    message = str(info.value)
+    assert "`study.instances`" in message and "500" in message and "[vary" in message and "identical" in message
+
+
+def test_sensitivity_method_chooses_the_sampler_when_none_is_given():
+    sobol = parse_config(with_tables(vary=U2, sensitivity={"method": "sobol", "base_samples": 8}))
+    assert sobol.study.sampler == "sobol" and sobol.study.instances == 8 * 4
+    assert parse_config(tomllib.loads(sobol.to_toml())) == sobol
+    morris = parse_config(with_tables(vary=U2, sensitivity={"method": "morris", "base_samples": 4}))
+    assert morris.study.sampler == "random" and morris.study.instances == 4 * 3
+    for method, explicit in (("sobol", "lhs"), ("morris", "sobol")):
+        with pytest.raises(ConfigError, match="study.sampler"):
+            parse_config(with_tables(study={"name": "t", "seed": 1, "sampler": explicit}, vary=U2,
+                                     sensitivity={"method": method}))

@@ -193,6 +193,35 @@ def test_resume_recomputes_damaged_or_foreign_shards(reference, tmp_path):
     pd.testing.assert_frame_equal(instance_table(folder), expected)
 
 
+def test_resume_accepts_settings_that_cannot_change_results(reference, tmp_path):
+    """Batch size, architecture, backend, scheduler, threads and the shard-error policy do
+    not change an instance: resuming with other values continues the same study (in its
+    shard layout), and the manifest records what each run used."""
+    import shutil
+
+    from wedgemc.study.manifest import open_study_folder
+
+    source, _, expected = reference
+    folder = tmp_path / "out"
+    shutil.copytree(source, folder)
+    manifest = manifest_of(folder)
+    shard_path(folder, 2).unlink()
+    manifest["shards"] = manifest["shards"][:2]
+    (folder / MANIFEST_NAME).write_text(json.dumps(manifest))
+    changed = make_config(execution={"batch_size": 3, "cpu_threads": 1, "on_shard_error": "continue"})
+    elsewhere = changed.with_overrides(arch="cuda", backend="dask", scheduler="tcp://cluster:8786")
+    assert changed.sha256() == elsewhere.sha256() == make_config().sha256()
+    open_study_folder(folder, elsewhere, engine=ENGINE, total=20, resume=True)  # not refused
+    summary = run_study(changed, output=folder, resume=True, engine=ENGINE, quiet=True)
+    assert summary.complete and (summary.shards_kept, summary.shards_computed) == (2, 1)
+    pd.testing.assert_frame_equal(instance_table(folder), expected)
+    manifest = manifest_of(folder)
+    assert manifest["batch_size"] == 7 and [s["stop"] for s in manifest["shards"]] == [7, 14, 20]
+    assert manifest["config_sha256"] == make_config().sha256()
+    assert [run["execution"]["batch_size"] for run in manifest["runs"]] == [7, 3]
+    assert manifest["runs"][1]["execution"]["on_shard_error"] == "continue"
+
+
 def test_resume_of_a_finished_study_recomputes_nothing(reference, tmp_path):
     import shutil
 

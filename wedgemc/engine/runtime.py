@@ -9,8 +9,8 @@ an error, because ``ti.init`` again would reset every compiled kernel and field.
 from __future__ import annotations
 
 import contextlib
+import io
 import os
-import sys
 import threading
 
 from wedgemc.errors import ConfigError, WedgemcError
@@ -18,6 +18,17 @@ from wedgemc.errors import ConfigError, WedgemcError
 ARCHS = ("cpu", "cuda")
 _lock = threading.Lock()
 _started: str | None = None
+
+
+def quiet_taichi_environment() -> None:
+    """Keep Taichi silent, before it is first imported: no version banner on import, and no
+    "Graphical python shell detected" log line when ``sys.stdout`` is wrapped (pytest,
+    ``--json``): wedgemc's kernels never ``print``, so Taichi's print buffer is not needed."""
+    os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "false")
+    os.environ.setdefault("TI_ENABLE_PYBUF", "0")
+
+
+quiet_taichi_environment()  # at import: the kernel modules import this module before taichi
 
 
 def ensure_taichi(arch: str = "cpu", cpu_threads: int = 0):
@@ -34,8 +45,7 @@ def ensure_taichi(arch: str = "cpu", cpu_threads: int = 0):
     if arch not in ARCHS:
         raise ConfigError("execution.arch", arch, "one of 'cpu', 'cuda'")
     with _lock:
-        # Taichi prints a banner on import and a line at init; keep stdout clean (--json).
-        os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "false")
+        quiet_taichi_environment()
         import taichi as ti
 
         if _started is not None:
@@ -47,7 +57,8 @@ def ensure_taichi(arch: str = "cpu", cpu_threads: int = 0):
         threads = cpu_threads or int(os.environ.get("WEDGEMC_CPU_THREADS", "0") or 0)
         options = dict(default_fp=ti.f64, default_ip=ti.i32, fast_math=False, log_level=ti.ERROR,
                        offline_cache=True)
-        with contextlib.redirect_stdout(sys.stderr):
+        # ti.init prints "[Taichi] Starting on arch=..." on stdout: not wedgemc's output (--json, --quiet).
+        with contextlib.redirect_stdout(io.StringIO()):
             if arch == "cpu":
                 if threads > 0:
                     options["cpu_max_num_threads"] = threads
@@ -55,8 +66,9 @@ def ensure_taichi(arch: str = "cpu", cpu_threads: int = 0):
             else:
                 ti.init(arch=ti.cuda, **options)
         if arch == "cuda" and ti.lang.impl.current_cfg().arch != ti.cuda:
-            raise WedgemcError("`execution.arch` = 'cuda' was asked for, but no CUDA device is available "
-                                   "(Taichi fell back to the CPU); use arch = 'cpu'")
+            raise ConfigError("execution.arch", "cuda", "'cpu' on this machine: no CUDA device is available "
+                              "to Taichi", "Use --arch cpu (or execution.arch = 'cpu'), or run on a machine "
+                              "with an NVIDIA GPU and its driver.")
         _started = arch
         return ti
 

@@ -11,15 +11,18 @@ Rules where INTERFACE.md is silent (all enforced here):
 * ``sampler = "grid"``: every ``[vary]`` table needs ``n`` and a uniform/loguniform dist;
   ``study.instances`` must be absent or equal to the product of the ``n``. ``n`` with any
   other sampler is an error.
-* ``[sensitivity]``: the method fixes the design (:data:`SENSITIVITY_SAMPLERS`), so
+* ``[sensitivity]``: the method fixes the design (:data:`SENSITIVITY_SAMPLERS`; without a
+  ``study.sampler`` the study takes the method's sampler), so
   ``study.instances`` must be absent or equal to the design size
   (:meth:`SensitivitySection.design_size`); every varied parameter must be uniform or loguniform.
+* Without ``[vary]`` tables (or with an empty ``[vary]``) every instance is the same: the study
+  has one instance, and ``study.instances > 1`` is an error.
 * ``sampler = "table"`` takes the instances from a file: ``[vary]`` is not allowed, atlas axes
   may be any instance column, ``study.instances`` (optional) limits the study to the first rows.
 * Varied ``x1_0`` / ``x2_0`` whose bounded ranges allow ``z = x1 - x2 < 0`` are rejected
   (penetration, MODEL.md §9), as is ``[initial] mode = "stick"`` with a varied position.
 * :meth:`StudyConfig.sha256` identifies *what* a study computes (used for ``--resume``), so it
-  leaves out :data:`HASH_EXCLUDED` (where the output goes and how the work is distributed).
+  leaves out :data:`HASH_EXCLUDED` (where the output goes and how the work is run).
 """
 
 from __future__ import annotations
@@ -57,11 +60,12 @@ OVERRIDE_KEYS: dict[str, str] = {
 }
 
 #: Resolved keys that do not change any result and so are not part of :meth:`StudyConfig.sha256`:
-#: a study may be resumed into a moved folder, on a Dask cluster, with other thread counts.
-#: (``arch`` stays in: CPU and CUDA round differently in the last bits.)
+#: a study may be resumed into a moved folder, with other batch sizes (an instance depends
+#: only on the seed and its index), on the GPU, on a Dask cluster, with other thread counts.
+#: The manifest records the values of every run.
 HASH_EXCLUDED: tuple[tuple[str, str], ...] = (
-    ("study", "output"), ("execution", "backend"), ("execution", "scheduler"),
-    ("execution", "cpu_threads"), ("execution", "on_shard_error"),
+    ("study", "output"), ("execution", "arch"), ("execution", "batch_size"), ("execution", "backend"),
+    ("execution", "scheduler"), ("execution", "cpu_threads"), ("execution", "on_shard_error"),
 )
 
 #: Model parameters that move the static equilibrium (MODEL.md §9).
@@ -208,6 +212,14 @@ class StudyConfig:
         elif self.sensitivity is not None:
             expected = self.sensitivity.design_size(len(self.vary))
             why = f"the size of the {self.sensitivity.method} design for {len(self.vary)} parameters"
+        elif not self.vary and study.sampler != "table":
+            # Nothing varies: every instance would be the same one.
+            if study.instances is not None and study.instances > 1:
+                raise ConfigError("study.instances", study.instances, "1 or no `instances` key while nothing "
+                                  "is varied", f"Without [vary.NAME] tables (e.g. [vary.mu] low = ..., high = ...) "
+                                  f"every instance is the same: {study.instances} identical instances would be "
+                                  "computed.")
+            expected, why = 1, "nothing is varied"
         elif study.instances is None and study.sampler != "table":
             expected, why = DEFAULT_INSTANCES, ""
         else:
@@ -240,16 +252,16 @@ class StudyConfig:
         out["execution"] = self.execution.as_dict()
         return out
 
-    def sha256(self) -> str:
+    def sha256(self, *, everything: bool = False) -> str:
         """Hex SHA-256 of a canonical JSON dump of :meth:`resolved` (resume checks).
 
         Key order does not matter; the order of the ``[vary]`` tables does (it is the order
-        of the sample dimensions). :data:`HASH_EXCLUDED` keys are left out; with
-        ``sampler = "table"`` the digest of the table file's bytes is included, so an
-        edited table is not resumed into.
+        of the sample dimensions). :data:`HASH_EXCLUDED` keys are left out (what determines
+        the results is hashed), unless ``everything``; with ``sampler = "table"`` the digest
+        of the table file's bytes is included, so an edited table is not resumed into.
         """
         data = self.resolved()
-        for table, key in HASH_EXCLUDED:
+        for table, key in () if everything else HASH_EXCLUDED:
             data.get(table, {}).pop(key, None)
         data["vary"] = [{"name": name, **spec} for name, spec in data.get("vary", {}).items()]
         if self.study.table is not None:
@@ -299,7 +311,7 @@ def parse_config(data: Mapping[str, Any], *, source: str = "<config>",
             raise unknown_key_error("", name, TABLES)
     tables = {name: check_table(name, data[name]) for name in TABLES if name in data}
     base = Path(base_dir) if base_dir is not None else Path.cwd()
-    study = StudySection.from_table(tables.get("study"), base)
+    study = StudySection.from_table(_with_design_sampler(tables), base)
     model_table = copy.deepcopy(dict(tables.get("model", {})))
     params = Parameters.from_mapping(model_table)
     vary = tuple(VarySpec.from_table(name, spec) for name, spec in tables.get("vary", {}).items())
@@ -324,6 +336,17 @@ def parse_config(data: Mapping[str, Any], *, source: str = "<config>",
         execution=ExecutionSection.from_table(tables.get("execution")),
         source=Path(source) if is_file else None,
     )
+
+
+def _with_design_sampler(tables: Mapping[str, Any]) -> Mapping[str, Any] | None:
+    """The ``[study]`` table, with ``sampler`` set to the ``[sensitivity]`` method's design
+    when the file gives no sampler (an explicit one is checked by :class:`StudyConfig`)."""
+    study, sensitivity = tables.get("study"), tables.get("sensitivity")
+    if not isinstance(study, Mapping) or not isinstance(sensitivity, Mapping) or "sampler" in study:
+        return study
+    method = sensitivity.get("method")
+    samplers = SENSITIVITY_SAMPLERS.get(method) if isinstance(method, str) else None
+    return {**study, "sampler": samplers[0]} if samplers else study
 
 
 def load_config(path: str | Path, *, overrides: Mapping[str, Any] | None = None) -> StudyConfig:

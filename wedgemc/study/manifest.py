@@ -8,7 +8,8 @@ any moment it describes shards that are really on disk.
 
 Opening a folder (:func:`open_study_folder`) enforces the safety rules of
 ``wedgemc study``: a non-empty folder needs ``--resume`` or ``--force``; ``--resume``
-needs the same config (hash) and engine; ``--force`` deletes only what wedgemc writes
+needs the same config (the hash of what determines results) and engine, and keeps the
+study's shard layout (the manifest's ``batch_size``) whatever the batch size now; ``--force`` deletes only what wedgemc writes
 and refuses a non-empty folder without a manifest (it may be anything).
 """
 
@@ -268,10 +269,9 @@ def _check_resumable(manifest: Manifest, sha: str, engine: str, total: int, conf
         raise ConfigError("--resume", str(manifest.folder), f"the engine the study started with ({manifest.engine!r})",
                           f"This run would use {engine!r}; engines round differently, so a mixed study "
                           "would not equal an uninterrupted one.")
-    if manifest.instances != total or manifest.batch_size != config.execution.batch_size:
-        raise ConfigError("--resume", str(manifest.folder), f"{manifest.instances} instances in shards of "
-                          f"{manifest.batch_size} as the manifest says",
-                          f"This config gives {total} in shards of {config.execution.batch_size}.")
+    if manifest.instances != total:
+        raise ConfigError("--resume", str(manifest.folder), f"{manifest.instances} instances as the manifest says",
+                          f"This config gives {total}.")
 
 
 def reconcile_shards(manifest: Manifest) -> None:

@@ -21,8 +21,12 @@ REFINE_COLUMNS = ("refined", "residual", "newton_iterations", "eig_abs_max", "ei
 
 
 def add_refinement_columns(table: pd.DataFrame, integrate: IntegrateSettings,
-                           classify: ClassifySettings) -> pd.DataFrame:
-    """``table`` (instance columns) with the refinement columns appended."""
+                           classify: ClassifySettings, initial_mode: str = "auto") -> pd.DataFrame:
+    """``table`` (instance columns) with the refinement columns appended.
+
+    ``initial_mode`` is the study's ``[initial] mode``: each periodic row is integrated
+    again from the same start as in the engine, forced mode included.
+    """
     from wedgemc.orbits.commands import instance_columns, refine_instance
 
     rows = []
@@ -32,7 +36,7 @@ def add_refinement_columns(table: pd.DataFrame, integrate: IntegrateSettings,
             rows.append({"refined": False, "residual": math.nan, "newton_iterations": 0,
                          "eig_abs_max": math.nan, "eig_re": [], "eig_im": [], "stable": False})
             continue
-        initial = InitialState(t0=t0, x1=x1, y1=y1, x2=x2, y2=y2)
+        initial = InitialState(t0=t0, x1=x1, y1=y1, x2=x2, y2=y2, mode=initial_mode)
         rows.append(instance_columns(refine_instance(params, initial, integrate, classify)))
     extra = pd.DataFrame(rows, columns=list(REFINE_COLUMNS), index=table.index)
     out = pd.concat([table, extra], axis=1)

@@ -180,7 +180,7 @@ def compute_shard(config: StudyConfig, folder: Path, shard: ShardRange, *, engin
     if config.classify.refine:
         from wedgemc.study.refinement import add_refinement_columns
 
-        table = add_refinement_columns(table, config.integrate, config.classify)
+        table = add_refinement_columns(table, config.integrate, config.classify, switching.initial_mode(config))
     identity = shard_identity(sha256, shard)
     extra: dict[str, Any] = {}
     if events is not None:
@@ -230,7 +230,8 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
     Raises
     ------
     ConfigError
-        Bad config, bad sampled instance or unusable output folder; nothing written.
+        Bad config, bad sampled instance, ``arch = "cuda"`` without a CUDA device or an
+        unusable output folder; nothing written.
     StudyError
         A shard failed with ``execution.on_shard_error = "stop"``.
     """
@@ -241,13 +242,17 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
         raise ConfigError("engine", engine, "one of " + ", ".join(map(repr, ENGINES)))
     folder = Path(output if output is not None else config.study.output).expanduser().resolve()
     total = validate_samples(config)
+    if engine == "taichi" and config.execution.arch == "cuda" and config.execution.backend == "local":
+        start_engine(engine, config)  # no CUDA device: a ConfigError before anything is written
     manifest = open_study_folder(folder, config, engine=engine, total=total, resume=resume, force=force)
     if switching_enabled(config):
         reconcile_switching(manifest)
     kept = len(manifest.shards)
-    pending = [s for s in shard_ranges(total, config.execution.batch_size) if s.index not in manifest.shards]
+    # The shard layout is the study's (a resumed study keeps it); batch_size now sets engine launches.
+    pending = [s for s in shard_ranges(total, manifest.batch_size) if s.index not in manifest.shards]
     run = {"started": utc_now(), "finished": None, "backend": config.execution.backend,
-           "resumed": bool(manifest.runs), "shards_computed": 0, "instances_computed": 0}
+           "resumed": bool(manifest.runs), "shards_computed": 0, "instances_computed": 0,
+           "execution": config.execution.as_dict(), "resolved_sha256": config.sha256(everything=True)}
     manifest.runs.append(run)
     manifest.state, manifest.finished = "running", None
     manifest.write()
