@@ -1,7 +1,8 @@
 """Small, fast study configs and helpers shared by the study tests.
 
-The engine is the reference integrator unless ``WEDGEMC_TEST_ENGINE=taichi``: the tests
-make no engine-specific assertion, so they pass with either.
+The engine is the Taichi kernel, the default of every command, unless
+``WEDGEMC_TEST_ENGINE=reference``: the tests make no engine-specific assertion, so they
+pass with either.
 """
 
 from __future__ import annotations
@@ -16,9 +17,9 @@ import pandas as pd
 from wedgemc.atlas.shards import list_shards, read_instances
 from wedgemc.study.config import StudyConfig, dumps_toml, parse_config
 
-ENGINE = os.environ.get("WEDGEMC_TEST_ENGINE", "reference")
+ENGINE = os.environ.get("WEDGEMC_TEST_ENGINE", "taichi")
 
-#: Short integration: a reference-engine instance at Omega = 6 takes ~30 ms.
+#: Short integration: an instance at Omega = 6 takes ~30 ms on the reference engine.
 SMALL_INTEGRATE = {"transient_periods": 20, "record_periods": 8, "steps_per_period": 64}
 
 BASE: dict[str, Any] = {

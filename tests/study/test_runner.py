@@ -21,9 +21,9 @@ from wedgemc.study.sampling import sample_instances
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
+def uninterrupted(tmp_path_factory):
     """One uninterrupted run of the small study (batch 7, 20 instances): folder and table."""
-    folder = tmp_path_factory.mktemp("reference") / "out"
+    folder = tmp_path_factory.mktemp("uninterrupted") / "out"
     summary = run_study(make_config(), output=folder, engine=ENGINE, quiet=True)
     return folder, summary, instance_table(folder)
 
@@ -32,8 +32,8 @@ def manifest_of(folder):
     return json.loads((folder / MANIFEST_NAME).read_text())
 
 
-def test_study_writes_shards_manifest_and_atlas(reference):
-    folder, summary, table = reference
+def test_study_writes_shards_manifest_and_atlas(uninterrupted):
+    folder, summary, table = uninterrupted
     config = make_config()
     assert summary.complete and summary.instances == summary.instances_done == 20
     assert (summary.n_shards, summary.shards_computed, summary.shards_kept) == (3, 3, 0)
@@ -64,11 +64,27 @@ def test_study_writes_shards_manifest_and_atlas(reference):
 
 
 @pytest.mark.parametrize("batch_size", [1, 64])
-def test_instance_table_does_not_depend_on_the_batch_size(reference, tmp_path, batch_size):
-    _, _, expected = reference
+def test_instance_table_does_not_depend_on_the_batch_size(uninterrupted, tmp_path, batch_size):
+    _, _, expected = uninterrupted
     run_study(make_config(execution={"batch_size": batch_size}), output=tmp_path / "out", engine=ENGINE,
               quiet=True)
     pd.testing.assert_frame_equal(instance_table(tmp_path / "out"), expected)
+
+
+def test_the_reference_engine_runs_the_same_study(tmp_path):
+    """Cross-check of the pipeline on both engines: same instances, same columns, and the
+    same attractor wherever both engines settled it (periodic rows; a longer transient)."""
+    config = make_config(study={"instances": 10}, integrate={"transient_periods": 300})
+    for engine in ("taichi", "reference"):
+        summary = run_study(config, output=tmp_path / engine, engine=engine, quiet=True)
+        assert summary.complete and summary.engine == engine
+    table, expected = instance_table(tmp_path / "reference"), instance_table(tmp_path / "taichi")
+    assert list(table.columns) == list(expected.columns)
+    pd.testing.assert_frame_equal(table[["instance_id", "theta", "mu"]], expected[["instance_id", "theta", "mu"]])
+    settled = (table["status"] == "periodic") & (expected["status"] == "periodic")
+    assert settled.sum() >= 5, (table["status"].tolist(), expected["status"].tolist())
+    assert table.loc[settled, "structure"].tolist() == expected.loc[settled, "structure"].tolist()
+    np.testing.assert_allclose(table.loc[settled, "x1_max"], expected.loc[settled, "x1_max"], rtol=1e-6, atol=1e-9)
 
 
 def test_progress_callback_sees_every_instance(tmp_path):
@@ -78,8 +94,8 @@ def test_progress_callback_sees_every_instance(tmp_path):
 
 
 # --------------------------------------------------------------------------- refusals
-def test_non_empty_folder_needs_resume_or_force(reference, tmp_path):
-    folder, _, _ = reference
+def test_non_empty_folder_needs_resume_or_force(uninterrupted, tmp_path):
+    folder, _, _ = uninterrupted
     with pytest.raises(ConfigError, match="--resume.*--force"):
         run_study(make_config(), output=folder, engine=ENGINE, quiet=True)
     foreign = tmp_path / "foreign"
@@ -103,8 +119,8 @@ def test_non_empty_folder_needs_resume_or_force(reference, tmp_path):
         run_study(make_config(), output=tmp_path / "file", engine=ENGINE, quiet=True)
 
 
-def test_resume_refuses_a_changed_config_or_engine(reference):
-    folder, _, _ = reference
+def test_resume_refuses_a_changed_config_or_engine(uninterrupted):
+    folder, _, _ = uninterrupted
     before = (folder / MANIFEST_NAME).read_bytes()
     with pytest.raises(ConfigError, match="config changed.*sha256"):
         run_study(make_config(study={"seed": 12}), output=folder, resume=True, engine=ENGINE, quiet=True)
@@ -151,10 +167,10 @@ def test_table_sampler_study_bins_the_observed_range(tmp_path):
 
 
 # --------------------------------------------------------------------------- resume
-def test_resume_after_a_crash_gives_the_uninterrupted_result(reference, tmp_path):
+def test_resume_after_a_crash_gives_the_uninterrupted_result(uninterrupted, tmp_path):
     import shutil
 
-    source, _, expected = reference
+    source, _, expected = uninterrupted
     folder = tmp_path / "out"
     shutil.copytree(source, folder)
     manifest = manifest_of(folder)
@@ -178,10 +194,10 @@ def test_resume_after_a_crash_gives_the_uninterrupted_result(reference, tmp_path
     assert len(manifest["runs"]) == 2 and manifest["runs"][1]["resumed"]
 
 
-def test_resume_recomputes_damaged_or_foreign_shards(reference, tmp_path):
+def test_resume_recomputes_damaged_or_foreign_shards(uninterrupted, tmp_path):
     import shutil
 
-    source, _, expected = reference
+    source, _, expected = uninterrupted
     folder = tmp_path / "out"
     shutil.copytree(source, folder)
     shard_path(folder, 0).write_bytes(b"garbage, not parquet")      # listed, but damaged
@@ -193,7 +209,7 @@ def test_resume_recomputes_damaged_or_foreign_shards(reference, tmp_path):
     pd.testing.assert_frame_equal(instance_table(folder), expected)
 
 
-def test_resume_accepts_settings_that_cannot_change_results(reference, tmp_path):
+def test_resume_accepts_settings_that_cannot_change_results(uninterrupted, tmp_path):
     """Batch size, architecture, backend, scheduler, threads and the shard-error policy do
     not change an instance: resuming with other values continues the same study (in its
     shard layout), and the manifest records what each run used."""
@@ -201,7 +217,7 @@ def test_resume_accepts_settings_that_cannot_change_results(reference, tmp_path)
 
     from wedgemc.study.manifest import open_study_folder
 
-    source, _, expected = reference
+    source, _, expected = uninterrupted
     folder = tmp_path / "out"
     shutil.copytree(source, folder)
     manifest = manifest_of(folder)
@@ -222,10 +238,10 @@ def test_resume_accepts_settings_that_cannot_change_results(reference, tmp_path)
     assert manifest["runs"][1]["execution"]["on_shard_error"] == "continue"
 
 
-def test_resume_of_a_finished_study_recomputes_nothing(reference, tmp_path):
+def test_resume_of_a_finished_study_recomputes_nothing(uninterrupted, tmp_path):
     import shutil
 
-    source, _, expected = reference
+    source, _, expected = uninterrupted
     shutil.copytree(source, tmp_path / "out")
     summary = run_study(make_config(), output=tmp_path / "out", resume=True, engine=ENGINE, quiet=True)
     assert summary.complete and summary.shards_computed == 0 and summary.computed_instances == 0
@@ -259,8 +275,8 @@ def failing_shard(monkeypatch, index: int):
     monkeypatch.setattr(runner, "compute_shard", compute)
 
 
-def test_failed_shard_stops_the_study_and_keeps_finished_shards(reference, tmp_path, monkeypatch, capsys):
-    _, _, expected = reference
+def test_failed_shard_stops_the_study_and_keeps_finished_shards(uninterrupted, tmp_path, monkeypatch, capsys):
+    _, _, expected = uninterrupted
     folder = tmp_path / "out"
     failing_shard(monkeypatch, 1)
     with pytest.raises(StudyError, match=r"shard 1 \(instances 7\.\.13\) failed: FloatingPointError") as error:
@@ -277,8 +293,8 @@ def test_failed_shard_stops_the_study_and_keeps_finished_shards(reference, tmp_p
     pd.testing.assert_frame_equal(instance_table(folder), expected)
 
 
-def test_failed_shard_with_continue_goes_on(reference, tmp_path, monkeypatch):
-    _, _, expected = reference
+def test_failed_shard_with_continue_goes_on(uninterrupted, tmp_path, monkeypatch):
+    _, _, expected = uninterrupted
     folder = tmp_path / "out"
     failing_shard(monkeypatch, 1)
     config = make_config(execution={"on_shard_error": "continue"})
