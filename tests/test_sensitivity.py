@@ -134,6 +134,8 @@ def test_regional_sensitivity_finds_the_separating_parameter():
     assert ks["theta"] == pytest.approx(1.0) and ks["r2"] < 0.1
     theta = profile[profile["parameter"] == "theta"]
     assert theta["count"].sum() == 4000
+    assert list(profile.columns[:2]) == ["method", "parameter"] and (profile["method"] == "rsa").all()
+    assert pd.api.types.is_integer_dtype(profile["count"])
     np.testing.assert_allclose(theta["stuck_prone_share"].to_numpy()[:5], 1.0)
     np.testing.assert_allclose(theta["stuck_prone_share"].to_numpy()[5:], 0.0)
     np.testing.assert_allclose(theta["low"].to_numpy(), np.linspace(0.3, 1.3, 11)[:-1])
@@ -150,3 +152,7 @@ def test_theta_has_the_larger_total_index_in_a_real_study():
     rsa = indices[indices["method"] == "rsa"].set_index("parameter")
     assert rsa.loc["theta", "ks"] > 0.8 > 0.2 > rsa.loc["r2", "ks"]
     assert set(regional["parameter"]) == {"theta", "r2"}
+    # The file as README documents it: `method` rows "rsa", integer counts.
+    assert (regional["method"] == "rsa").all() and pd.api.types.is_integer_dtype(regional["count"])
+    empty = regional_sensitivity(pd.DataFrame({"theta": [], "stuck_prone": []}), ["theta"])[1]
+    assert "method" in empty and pd.api.types.is_integer_dtype(empty["count"])

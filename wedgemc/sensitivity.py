@@ -31,8 +31,9 @@ statistic is not valid for the tied 0/1 values (checked with SALib 1.6).
 Files (``sensitivity/``): ``indices.parquet``, one row per (``method``, ``output``,
 ``parameter``[, ``parameter_2``]) — the method's rows plus ``method = "rsa"`` rows of the
 stuck-prone indicator (``ks``, ``ks_pvalue``); ``regional.parquet`` (written for any
-sampled study, with or without ``[sensitivity]``), the profiles (``parameter``, ``bin``,
-``low``, ``high``, ``centre``, ``count``, ``stuck_prone_share``, ``ks``, ``ks_pvalue``).
+sampled study, with or without ``[sensitivity]``), the profiles (``method`` = ``"rsa"``,
+``parameter``, ``bin``, ``low``, ``high``, ``centre``, ``count`` (an integer), ``stuck_prone_share``,
+``ks``, ``ks_pvalue``).
 """
 
 from __future__ import annotations
@@ -217,7 +218,7 @@ def regional_sensitivity(table: pd.DataFrame, parameters: Sequence[str],
         the parameter's distribution over the stuck-prone and over the stuck-free
         instances, ``ks_pvalue`` its p-value, ``n`` the instances, ``n_imputed`` 0.
     profile : pandas.DataFrame
-        ``parameter``, ``bin``, ``low``, ``high``, ``centre``, ``count``,
+        ``method`` (``"rsa"``), ``parameter``, ``bin``, ``low``, ``high``, ``centre``, ``count``,
         ``stuck_prone_share``, and the parameter's ``ks`` / ``ks_pvalue`` on each row.
     """
     from scipy.stats import ks_2samp
@@ -243,9 +244,11 @@ def regional_sensitivity(table: pd.DataFrame, parameters: Sequence[str],
 
 
 def _empty_profile() -> pd.DataFrame:
-    return pd.DataFrame({"parameter": pd.Series(dtype=object), "bin": pd.Series(dtype=np.int32),
-                         **{c: pd.Series(dtype=float) for c in ("low", "high", "centre", "count",
-                                                                "stuck_prone_share", "ks", "ks_pvalue")}})
+    return pd.DataFrame({"method": pd.Series(dtype=object), "parameter": pd.Series(dtype=object),
+                         "bin": pd.Series(dtype=np.int32),
+                         **{c: pd.Series(dtype=float) for c in ("low", "high", "centre")},
+                         "count": pd.Series(dtype=np.int64),
+                         **{c: pd.Series(dtype=float) for c in ("stuck_prone_share", "ks", "ks_pvalue")}})
 
 
 def _profile(name: str, x: np.ndarray, prone: np.ndarray, spec: VarySpec | None, bins: int) -> pd.DataFrame:
@@ -269,8 +272,8 @@ def _profile(name: str, x: np.ndarray, prone: np.ndarray, spec: VarySpec | None,
     hits = np.bincount(index, weights=prone.astype(float), minlength=len(low))
     with np.errstate(invalid="ignore", divide="ignore"):
         share = np.where(count > 0, hits / np.maximum(count, 1), np.nan)
-    return pd.DataFrame({"parameter": name, "bin": np.arange(len(low), dtype=np.int32), "low": low,
-                         "high": high, "centre": centre, "count": count.astype(float),
+    return pd.DataFrame({"method": "rsa", "parameter": name, "bin": np.arange(len(low), dtype=np.int32),
+                         "low": low, "high": high, "centre": centre, "count": count.astype(np.int64),
                          "stuck_prone_share": share})
 
 
