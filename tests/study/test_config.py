@@ -499,3 +499,15 @@ def test_sensitivity_method_chooses_the_sampler_when_none_is_given():
         with pytest.raises(ConfigError, match="study.sampler"):
             parse_config(with_tables(study={"name": "t", "seed": 1, "sampler": explicit}, vary=U2,
                                      sensitivity={"method": method}))
+
+
+def test_report_makes_switching_output_effective(tmp_path):
+    """[report] writes switching points, so the resolved config (and the manifest) say so."""
+    from wedgemc.study.manifest import open_study_folder
+
+    config = parse_config(with_tables(vary=U2, report={}))
+    assert config.output.switching is True and config.resolved()["output"] == {"switching": True}
+    assert parse_config(with_tables(vary=U2, report={}, output={"switching": True})).sha256() == config.sha256()
+    assert parse_config(with_tables(vary=U2)).output.switching is False
+    manifest = open_study_folder(tmp_path / "out", config, engine="taichi", total=config.study.instances)
+    assert manifest.config["output"]["switching"] is True

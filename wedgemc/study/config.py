@@ -17,6 +17,7 @@ Rules where INTERFACE.md is silent (all enforced here):
   (:meth:`SensitivitySection.design_size`); every varied parameter must be uniform or loguniform.
 * Without ``[vary]`` tables (or with an empty ``[vary]``) every instance is the same: the study
   has one instance, and ``study.instances > 1`` is an error.
+* ``[report]`` makes ``output.switching`` true (the report needs the switching points).
 * ``sampler = "table"`` takes the instances from a file: ``[vary]`` is not allowed, atlas axes
   may be any instance column, ``study.instances`` (optional) limits the study to the first rows.
 * Varied ``x1_0`` / ``x2_0`` whose bounded ranges allow ``z = x1 - x2 < 0`` are rejected
@@ -122,6 +123,9 @@ class StudyConfig:
         self._check_atlas()
         self._check_sensitivity()
         self._fill_instances()
+        if self.report is not None and not self.output.switching:
+            # The report draws the switching points: [report] writes them, whatever [output] says.
+            object.__setattr__(self, "output", replace(self.output, switching=True))
 
     # ----------------------------------------------------------------- cross-table rules
     @property
