@@ -116,7 +116,7 @@ def test_scipy_loop_matches_the_reference_on_a_chatter_instance():
     initial = InitialState(t0=row.t0, x1=row.x1_0, y1=row.y1_0, x2=row.x2_0, y2=row.y2_0)
     integrate = IntegrateSettings(transient_periods=20, record_periods=8)
     ours, run = simulate_scipy(params, initial, integrate, ClassifySettings())
-    reference = simulate(params, initial, integrate=integrate).summary
+    reference = simulate(params, initial, engine="reference", integrate=integrate).summary
     assert ours["status"] == reference["status"] and ours["structure"] == reference["structure"]
     assert math.isclose(ours["n_impacts"], reference["n_impacts"])
     assert math.isclose(ours["stuck_fraction"], reference["stuck_fraction"], rel_tol=1e-6)

@@ -5,6 +5,7 @@ The public API (INTERFACE.md):
 - :func:`load_config` — a study TOML file -> validated :class:`StudyConfig`;
 - :func:`simulate` — one instance -> :class:`OrbitResult` (events, mappings, summary);
 - :func:`integrate_ensemble` — a DataFrame of instances -> the instance table;
+- :func:`run_study` — a study config -> a study folder (shards, manifest, atlas, report);
 - :class:`Parameters`, :class:`InitialState`, :class:`IntegrateSettings`,
   :class:`ClassifySettings` — the model and settings records;
 - :class:`ConfigError` — raised for every bad input, naming key, value and what is allowed.
@@ -26,7 +27,7 @@ from wedgemc.study.config import StudyConfig, load_config
 __all__ = [
     "INSTANCE_TABLE_COLUMNS", "PARAMETER_NAMES", "PRESETS", "ClassifySettings", "ConfigError",
     "InitialState", "IntegrateSettings", "OrbitResult", "Parameters", "StudyConfig", "WedgemcError",
-    "integrate_ensemble", "load_config", "simulate", "static_equilibrium",
+    "integrate_ensemble", "load_config", "run_study", "simulate", "static_equilibrium",
 ]
 
 
@@ -37,3 +38,7 @@ def __getattr__(name: str):
 
         return run_study
     raise AttributeError(f"module 'wedgemc' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

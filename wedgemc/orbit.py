@@ -109,7 +109,7 @@ def simulate(
     params: Parameters,
     initial: InitialState | None = None,
     periods: int | str | None = None,
-    engine: str = "reference",
+    engine: str = "taichi",
     integrate: IntegrateSettings | Mapping[str, Any] | None = None,
     classify: ClassifySettings | Mapping[str, Any] | None = None,
     samples_per_period: int = 400,
@@ -127,8 +127,8 @@ def simulate(
         ``timeseries``: an int, ``"auto"`` (two attractor periods, at least 2) or ``None``
         (no dense output).
     engine
-        ``"reference"`` (the pure-Python integrator) or ``"taichi"`` (the ensemble
-        engine, for one instance).
+        ``"taichi"`` (default, as in every command: the ensemble engine, for one instance)
+        or ``"reference"`` (the pure-Python integrator).
     integrate, classify
         ``[integrate]`` / ``[classify]`` settings, as objects or dicts of their keys.
     samples_per_period

@@ -22,8 +22,8 @@ G02 = CASES["G02"]
 def test_period_doubling_is_detected_where_the_simulated_attractor_doubles_its_period():
     """G02's parameters along Omega: the simulation finds P_5 at 6.3 and P_5^2 at 6.4; the
     continued P_5 branch loses stability there through a multiplier -1."""
-    low = simulate(G02.params.replace(Omega=6.3), G02.initial)
-    high = simulate(G02.params.replace(Omega=6.4), G02.initial)
+    low = simulate(G02.params.replace(Omega=6.3), G02.initial, engine="reference")
+    high = simulate(G02.params.replace(Omega=6.4), G02.initial, engine="reference")
     assert (low.summary["period"], low.summary["structure"]) == (1, "P_{5}")
     assert (high.summary["period"], high.summary["structure"]) == (2, "P_{5^2}")
 
