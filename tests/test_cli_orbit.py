@@ -112,3 +112,30 @@ def test_continue_detects_the_period_doubling_of_g02(tmp_path):
     assert len(doubling) >= 1
     assert (doubling["parameter"] == "Omega").all()
     assert doubling["value"].iloc[0] == pytest.approx(6.3422, abs=1e-3)
+
+
+def test_orbit_output_folder_follows_the_study_rules(tmp_path, capsys):
+    """A non-empty folder that orbit did not write is refused (a study folder too), --force
+    replaces a previous orbit output and keeps every other file."""
+    config = str(STUDIES / "orbit_generic_omega6.toml")
+    study = tmp_path / "study"
+    study.mkdir()
+    (study / "manifest.json").write_text('{"format": "wedgemc-study"}')
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "thesis.tex").write_text("precious")
+    for folder in (study, foreign):
+        for flags in ([], ["--force"]):
+            before = sorted(p.name for p in folder.iterdir())
+            assert main(["orbit", config, "--output", str(folder), "--no-figures", "--quiet", *flags]) == 2
+            assert "config error" in capsys.readouterr().err
+            assert sorted(p.name for p in folder.iterdir()) == before
+    out = tmp_path / "orbit"
+    assert main(["orbit", config, "--output", str(out), "--no-figures", "--engine", "reference"]) == 0
+    (out / "notes.txt").write_text("mine")
+    capsys.readouterr()
+    assert main(["orbit", config, "--output", str(out), "--no-figures", "--engine", "reference"]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert main(["orbit", config, "--output", str(out), "--engine", "reference", "--force"]) == 0
+    assert (out / "notes.txt").read_text() == "mine" and (out / "histories.png").is_file()
+    assert json.loads((out / "summary.json").read_text())["structure"] == "P_{5}"

@@ -46,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     orbit.add_argument("--engine", choices=("taichi", "reference"), default=None,
                        help="integrator (default: taichi when available, else reference)")
     orbit.add_argument("--output", type=Path, default=None, help="output folder (default runs/orbit-<name>)")
+    orbit.add_argument("--force", action="store_true", help="replace a previous orbit output in the output folder")
     orbit.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     orbit.add_argument("--refine", action="store_true",
                        help="Newton refinement and stability of a periodic attractor")
@@ -150,7 +151,7 @@ def _orbit(args: argparse.Namespace) -> int:
         raise ConfigError("--periods", args.periods, "an integer >= 1")
     result, folder, files = run_orbit_command(
         args.config, periods=args.periods, engine=args.engine, output=args.output,
-        figures=not args.no_figures, refine=args.refine,
+        figures=not args.no_figures, refine=args.refine, force=args.force,
     )
     if args.json:
         payload = result.to_json_dict()

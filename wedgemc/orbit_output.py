@@ -5,6 +5,10 @@ window), ``timeseries.parquet`` (dense samples of the plotted periods), ``summar
 (the ``--json`` object) and the figures ``histories.png``, ``phase_planes.png`` and
 ``friction_loop.png``. Files are written under a temporary name and renamed, so an
 interrupted run never leaves a truncated file behind.
+
+The folder follows the rule of ``wedgemc study``: a non-empty folder is refused unless
+``force`` is given and it holds a previous orbit output (a ``summary.json`` that wedgemc
+wrote); ``force`` then replaces only the files listed in :data:`ORBIT_FILES`.
 """
 
 from __future__ import annotations
@@ -15,7 +19,14 @@ from pathlib import Path
 
 import pandas as pd
 
+from wedgemc.errors import ConfigError
 from wedgemc.orbit import OrbitResult, simulate
+
+#: ``format`` of an orbit folder's ``summary.json``: how ``--force`` knows the folder is one.
+ORBIT_FORMAT = "wedgemc-orbit"
+#: Every file ``wedgemc orbit`` writes (and ``--force`` replaces).
+ORBIT_FILES = ("events.parquet", "timeseries.parquet", "summary.json", "histories.png", "phase_planes.png",
+               "friction_loop.png")
 
 
 def default_engine() -> str:
@@ -29,16 +40,20 @@ def default_engine() -> str:
 
 def run_orbit_command(config_path: Path, *, periods: int | None = None, engine: str | None = None,
                       output: Path | None = None, figures: bool = True,
-                      refine: bool = False) -> tuple[OrbitResult, Path, list[Path]]:
+                      refine: bool = False, force: bool = False,
+                      overrides: dict | None = None) -> tuple[OrbitResult, Path, list[Path]]:
     """Load ``config_path``, simulate its ``[model]``/``[initial]`` instance and write the outputs.
 
     ``refine`` (or ``[classify] refine = true``) adds Newton refinement and stability
-    (``wedgemc.orbits``) to the result's fields. Returns the result, the output folder
-    and the files written.
+    (``wedgemc.orbits``) to the result's fields; ``force`` replaces a previous orbit output
+    in ``output``; ``overrides`` are dotted keys as in :func:`wedgemc.study.config.load_config`.
+    Returns the result, the output folder and the files written.
     """
     from wedgemc.study.config import load_config
 
-    config = load_config(config_path)
+    config = load_config(config_path, overrides=overrides)
+    folder = Path(output) if output is not None else Path("runs") / f"orbit-{config.study.name}"
+    check_orbit_folder(folder, force)
     engine = engine or default_engine()
     result = simulate(config.params, config.initial, periods="auto" if periods is None else periods,
                       engine=engine, integrate=config.integrate, classify=config.classify)
@@ -46,12 +61,14 @@ def run_orbit_command(config_path: Path, *, periods: int | None = None, engine: 
         from wedgemc.orbits.commands import refine_orbit
 
         result.extra.update(refine_orbit(result))
-    folder = Path(output) if output is not None else Path("runs") / f"orbit-{config.study.name}"
     folder.mkdir(parents=True, exist_ok=True)
+    for name in ORBIT_FILES:  # a previous output (--force): no stale figure may stay behind
+        (folder / name).unlink(missing_ok=True)
     files = [
         _write_parquet(result.events, folder / "events.parquet"),
         _write_parquet(result.timeseries, folder / "timeseries.parquet"),
-        _write_text(json.dumps(result.to_json_dict(), indent=2), folder / "summary.json"),
+        _write_text(json.dumps({"format": ORBIT_FORMAT, **result.to_json_dict()}, indent=2),
+                    folder / "summary.json"),
     ]
     if figures:
         from wedgemc.report.orbit_figures import write_orbit_figures
@@ -60,6 +77,38 @@ def run_orbit_command(config_path: Path, *, periods: int | None = None, engine: 
         shown = result.events[result.events["t"] >= result.timeseries["t"].min()]
         files.extend(write_orbit_figures(result.timeseries, shown, info, folder))
     return result, folder, files
+
+
+def check_orbit_folder(folder: Path, force: bool) -> None:
+    """Refuse an output folder that ``wedgemc orbit`` may not write into (nothing is changed).
+
+    Raises
+    ------
+    ConfigError
+        ``folder`` is a file; or it is not empty and ``force`` is not given; or ``force`` is
+        given but the folder holds no previous orbit output.
+    """
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError("--output", str(folder), "a folder (this path is a file)")
+    entries = [p for p in folder.iterdir() if ".tmp-" not in p.name] if folder.is_dir() else []
+    if not entries:
+        return
+    if not force:
+        raise ConfigError("--output", str(folder), "an empty or new folder",
+                          "It already holds files: pass --force to replace a previous `wedgemc orbit` output "
+                          "in it (only orbit's own files are replaced), or choose another --output.")
+    if not _is_orbit_folder(folder):
+        raise ConfigError("--force", str(folder), "a `wedgemc orbit` output folder (with its summary.json) or an "
+                          "empty folder", "Refusing to replace files that `wedgemc orbit` did not write; choose "
+                          "another --output.")
+
+
+def _is_orbit_folder(folder: Path) -> bool:
+    try:
+        data = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and data.get("format") == ORBIT_FORMAT
 
 
 def _title(result: OrbitResult) -> str:
