@@ -30,6 +30,12 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
+def _add_set_option(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="set",
+                         help="override one config key (repeatable), e.g. --set model.Omega=2.0 "
+                              "--set study.instances=500; values are TOML values")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="wedgemc",
@@ -52,6 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="Newton refinement and stability of a periodic attractor")
     orbit.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     orbit.add_argument("--quiet", action="store_true", help="no progress output")
+    _add_set_option(orbit)
 
     study = commands.add_parser("study", help="sample, integrate and classify a study; write shards and atlas")
     study.add_argument("config", type=Path, help="TOML study config")
@@ -71,6 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="integrator (default: taichi when available, else reference)")
     study.add_argument("--quiet", action="store_true", help="no progress bar")
     study.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    _add_set_option(study)
 
     follow = commands.add_parser("continue", help="follow a refined periodic orbit along a [vary] grid axis")
     follow.add_argument("config", type=Path, help="TOML config with a [vary.NAME] grid axis (n = ...)")
@@ -80,6 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="also check every multiplier by finite differences of the exact flow")
     follow.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     follow.add_argument("--quiet", action="store_true", help="no progress output")
+    _add_set_option(follow)
 
     bench = commands.add_parser("bench", help="measure the engine: instance-periods per second, ratios, memory")
     bench.add_argument("--arch", choices=("cpu", "cuda"), default="cpu", help="Taichi architecture (default cpu)")
@@ -99,6 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
     validate = commands.add_parser("validate", help="check a config and print the resolved study")
     validate.add_argument("config", type=Path)
     validate.add_argument("--json", action="store_true", help="print the resolved config as JSON")
+    _add_set_option(validate)
     return parser
 
 
@@ -133,6 +143,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_FAILURE
 
 
+def _set_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """``--set KEY=VALUE`` options as load_config overrides (a later one wins)."""
+    from wedgemc.study.config import parse_set_option
+
+    return dict(parse_set_option(text) for text in args.set)
+
+
 def _discard_stdout() -> None:
     """Point stdout at /dev/null, so that flushing it at exit raises no second BrokenPipeError."""
     try:
@@ -151,7 +168,7 @@ def _orbit(args: argparse.Namespace) -> int:
         raise ConfigError("--periods", args.periods, "an integer >= 1")
     result, folder, files = run_orbit_command(
         args.config, periods=args.periods, engine=args.engine, output=args.output,
-        figures=not args.no_figures, refine=args.refine, force=args.force,
+        figures=not args.no_figures, refine=args.refine, force=args.force, overrides=_set_overrides(args),
     )
     if args.json:
         payload = result.to_json_dict()
@@ -195,8 +212,9 @@ def _study(args: argparse.Namespace) -> int:
     backend = args.backend or ("dask" if args.scheduler else None)
     # --backend local runs here: a scheduler address in the file does not apply then.
     scheduler = "" if backend == "local" and args.scheduler is None else args.scheduler
-    config = load_config(args.config, overrides={"instances": args.instances, "arch": args.arch,
-                                                 "backend": backend, "scheduler": scheduler})
+    # The flags win over --set; both are validated with the file, like the file.
+    config = load_config(args.config, overrides={**_set_overrides(args), "instances": args.instances,
+                                                 "arch": args.arch, "backend": backend, "scheduler": scheduler})
     try:
         with _StdoutToStderr(args.json):
             summary = run_study(config, output=args.output, resume=args.resume, force=args.force,
@@ -256,7 +274,8 @@ def _continue(args: argparse.Namespace) -> int:
             print(f"\rcontinuation: {done}/{total} parameter values", end="", file=sys.stderr, flush=True)
 
     frame, folder, files = run_continue_command(args.config, parameter=args.parameter, output=args.output,
-                                                check=args.check, progress=progress)
+                                                check=args.check, progress=progress,
+                                                overrides=_set_overrides(args))
     if args.json:
         print(continuation_json(frame, folder, files))
     else:
@@ -284,12 +303,13 @@ def _report(args: argparse.Namespace) -> int:
 def _validate(args: argparse.Namespace) -> int:
     from wedgemc.study.config import load_config
 
-    config = load_config(args.config)
+    config = load_config(args.config, overrides=_set_overrides(args))
     if args.json:
         print(json.dumps(config.resolved(), indent=2, default=str))
         return EXIT_OK
     # TOML comments, then the resolved config as TOML: the output is itself a valid config.
-    print(f"# {args.config}: valid\n# sha256 {config.sha256()} (what determines the results)\n")
+    changed = "".join(f"\n# --set {text}" for text in args.set)
+    print(f"# {args.config}: valid{changed}\n# sha256 {config.sha256()} (what determines the results)\n")
     print(config.to_toml(), end="")
     return EXIT_OK
 

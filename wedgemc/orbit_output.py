@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -41,7 +43,7 @@ def default_engine() -> str:
 def run_orbit_command(config_path: Path, *, periods: int | None = None, engine: str | None = None,
                       output: Path | None = None, figures: bool = True,
                       refine: bool = False, force: bool = False,
-                      overrides: dict | None = None) -> tuple[OrbitResult, Path, list[Path]]:
+                      overrides: Mapping[str, Any] | None = None) -> tuple[OrbitResult, Path, list[Path]]:
     """Load ``config_path``, simulate its ``[model]``/``[initial]`` instance and write the outputs.
 
     ``refine`` (or ``[classify] refine = true``) adds Newton refinement and stability

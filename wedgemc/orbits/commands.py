@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -162,7 +162,8 @@ def _pick_parameter(config: Any, parameter: str | None):
 
 def run_continue_command(config_path: str | Path, *, parameter: str | None = None, output: str | Path | None = None,
                          check: bool = False, figures: bool = True, max_halvings: int = 6,
-                         progress: Callable[[int, int], None] | None = None) -> tuple[pd.DataFrame, Path, list[Path]]:
+                         progress: Callable[[int, int], None] | None = None,
+                         overrides: Mapping[str, Any] | None = None) -> tuple[pd.DataFrame, Path, list[Path]]:
     """``wedgemc continue CONFIG.toml``: follow a refined orbit along a ``[vary]`` grid axis.
 
     The parameter's grid is ``[vary.NAME]``'s ``grid_axis()``; every other parameter stays at
@@ -187,6 +188,9 @@ def run_continue_command(config_path: str | Path, *, parameter: str | None = Non
         Step halvings before a branch is given up.
     progress
         ``progress(done, total)`` after each grid value (for a progress bar).
+    overrides
+        Dotted config keys set before validation (``--set``), as in
+        :func:`wedgemc.study.config.load_config`.
 
     Returns
     -------
@@ -204,7 +208,7 @@ def run_continue_command(config_path: str | Path, *, parameter: str | None = Non
     """
     from wedgemc.study.config import load_config
 
-    config = load_config(config_path)
+    config = load_config(config_path, overrides=overrides)
     spec = _pick_parameter(config, parameter)
     grid = spec.grid_axis()
     frame = continue_orbit(config.params, spec.name, grid, initial=config.initial, integrate=config.integrate,

@@ -396,6 +396,35 @@ def _syntax_error(path: Path, error: tomllib.TOMLDecodeError) -> ConfigError:
     return ConfigError(f"{path}:{line}", text, "valid TOML", f"Syntax error at line {line}: {error}")
 
 
+#: A ``--set`` value that is not TOML but a bare word (``sobol``, ``tcp://host:8786``) is a string.
+_BARE_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_.:/@+-]*")
+
+
+def parse_set_option(text: str) -> tuple[str, Any]:
+    """One ``--set KEY=VALUE`` option -> ``(dotted key, value)``.
+
+    The value is read as a TOML value (``2.0``, ``500``, ``"sobol"``, ``true``, ``[1, 2]``);
+    a bare word that is not TOML (``sobol``) is taken as a string. The key is not checked
+    here: :func:`load_config` validates the result exactly like the file.
+
+    Raises
+    ------
+    ConfigError
+        No ``=``, an empty key or a value that is neither TOML nor a bare word.
+    """
+    allowed = 'KEY=VALUE with a dotted key and a TOML value, e.g. model.Omega=2.0, study.sampler="sobol"'
+    key, sep, raw = text.partition("=")
+    key, raw = key.strip(), raw.strip()
+    if not sep or not key or not raw or any(not part for part in key.split(".")):
+        raise ConfigError("--set", text, allowed)
+    try:
+        return key, tomllib.loads(f"value = {raw}")["value"]
+    except tomllib.TOMLDecodeError:
+        if _BARE_WORD.fullmatch(raw) and raw not in ("true", "false"):
+            return key, raw
+        raise ConfigError("--set", text, allowed) from None
+
+
 def _apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
     out = copy.deepcopy(dict(data))
     for name, value in overrides.items():
@@ -422,5 +451,5 @@ def _file_sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-__all__ = ["StudyConfig", "load_config", "parse_config", "dumps_toml", "TABLES", "OVERRIDE_KEYS",
-           "HASH_EXCLUDED"]
+__all__ = ["StudyConfig", "load_config", "parse_config", "parse_set_option", "dumps_toml", "TABLES",
+           "OVERRIDE_KEYS", "HASH_EXCLUDED"]

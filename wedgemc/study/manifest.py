@@ -9,8 +9,9 @@ any moment it describes shards that are really on disk.
 Opening a folder (:func:`open_study_folder`) enforces the safety rules of
 ``wedgemc study``: a non-empty folder needs ``--resume`` or ``--force``; ``--resume``
 needs the same config (the hash of what determines results) and engine, and keeps the
-study's shard layout (the manifest's ``batch_size``) whatever the batch size now; ``--force`` deletes only what wedgemc writes
-and refuses a non-empty folder without a manifest (it may be anything).
+study's shard layout (the manifest's ``batch_size``) whatever the batch size now;
+``--force`` deletes only what wedgemc writes and refuses a non-empty folder without a
+manifest (it may be anything).
 """
 
 from __future__ import annotations
