@@ -17,6 +17,7 @@ from typing import Any
 
 from wedgemc.contract.version import __version__
 from wedgemc.errors import ConfigError, WedgemcError
+from wedgemc.simulation.engines import ENGINES
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -28,6 +29,12 @@ class _Parser(argparse.ArgumentParser):
         self.print_usage(sys.stderr)
         sys.stderr.write(f"wedgemc: error: {message}\n")
         raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _add_set_option(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="set",
+                         help="override one config key (repeatable), e.g. --set model.Omega=2.0 "
+                              "--set study.instances=500; values are TOML values")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,14 +50,16 @@ def build_parser() -> argparse.ArgumentParser:
     orbit.add_argument("--periods", type=int, default=None,
                        help="forcing periods at the end of the window to sample and plot "
                             "(default: two attractor periods, at least 2)")
-    orbit.add_argument("--engine", choices=("taichi", "reference"), default=None,
+    orbit.add_argument("--engine", choices=tuple(ENGINES), default=None,
                        help="integrator (default: taichi when available, else reference)")
     orbit.add_argument("--output", type=Path, default=None, help="output folder (default runs/orbit-<name>)")
+    orbit.add_argument("--force", action="store_true", help="replace a previous orbit output in the output folder")
     orbit.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     orbit.add_argument("--refine", action="store_true",
                        help="Newton refinement and stability of a periodic attractor")
     orbit.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     orbit.add_argument("--quiet", action="store_true", help="no progress output")
+    _add_set_option(orbit)
 
     study = commands.add_parser("study", help="sample, integrate and classify a study; write shards and atlas")
     study.add_argument("config", type=Path, help="TOML study config")
@@ -66,10 +75,11 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="Dask scheduler address (implies --backend dask; none: a local cluster)")
     study.add_argument("--instances", type=int, default=None, metavar="N", help="override study.instances")
-    study.add_argument("--engine", choices=("taichi", "reference"), default=None,
+    study.add_argument("--engine", choices=tuple(ENGINES), default=None,
                        help="integrator (default: taichi when available, else reference)")
     study.add_argument("--quiet", action="store_true", help="no progress bar")
     study.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    _add_set_option(study)
 
     follow = commands.add_parser("continue", help="follow a refined periodic orbit along a [vary] grid axis")
     follow.add_argument("config", type=Path, help="TOML config with a [vary.NAME] grid axis (n = ...)")
@@ -79,6 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="also check every multiplier by finite differences of the exact flow")
     follow.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     follow.add_argument("--quiet", action="store_true", help="no progress output")
+    _add_set_option(follow)
 
     bench = commands.add_parser("bench", help="measure the engine: instance-periods per second, ratios, memory")
     bench.add_argument("--arch", choices=("cpu", "cuda"), default="cpu", help="Taichi architecture (default cpu)")
@@ -98,6 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     validate = commands.add_parser("validate", help="check a config and print the resolved study")
     validate.add_argument("config", type=Path)
     validate.add_argument("--json", action="store_true", help="print the resolved config as JSON")
+    _add_set_option(validate)
     return parser
 
 
@@ -111,7 +123,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     handlers = {"bench": _bench, "orbit": _orbit, "study": _study, "continue": _continue, "report": _report,
                 "validate": _validate}
     try:
-        return handlers[args.command](args)
+        code = handlers[args.command](args)
+        sys.stdout.flush()  # here, so that a closed pipe is caught below and not at exit
+        return code
+    except BrokenPipeError:
+        # The reader went away (`wedgemc validate X | head`): stop quietly, like any Unix tool.
+        _discard_stdout()
+        return EXIT_FAILURE
     except ConfigError as error:
         print(f"wedgemc: config error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -126,6 +144,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_FAILURE
 
 
+def _set_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """``--set KEY=VALUE`` options as load_config overrides (a later one wins)."""
+    from wedgemc.study.config import parse_set_option
+
+    return dict(parse_set_option(text) for text in args.set)
+
+
+def _discard_stdout() -> None:
+    """Point stdout at /dev/null, so that flushing it at exit raises no second BrokenPipeError."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+
+
 # --------------------------------------------------------------------- orbit
 def _orbit(args: argparse.Namespace) -> int:
     from wedgemc.commands.orbit import run_orbit_command
@@ -134,7 +169,7 @@ def _orbit(args: argparse.Namespace) -> int:
         raise ConfigError("--periods", args.periods, "an integer >= 1")
     result, folder, files = run_orbit_command(
         args.config, periods=args.periods, engine=args.engine, output=args.output,
-        figures=not args.no_figures, refine=args.refine,
+        figures=not args.no_figures, refine=args.refine, force=args.force, overrides=_set_overrides(args),
     )
     if args.json:
         payload = result.to_json_dict()
@@ -180,8 +215,9 @@ def _study(args: argparse.Namespace) -> int:
     backend = args.backend or ("dask" if args.scheduler else None)
     # --backend local runs here: a scheduler address in the file does not apply then.
     scheduler = "" if backend == "local" and args.scheduler is None else args.scheduler
-    config = load_config(args.config, overrides={"instances": args.instances, "arch": args.arch,
-                                                 "backend": backend, "scheduler": scheduler})
+    # The flags win over --set; both are validated with the file, like the file.
+    config = load_config(args.config, overrides={**_set_overrides(args), "instances": args.instances,
+                                                 "arch": args.arch, "backend": backend, "scheduler": scheduler})
     try:
         with _StdoutToStderr(args.json):
             summary = run_study(config, output=args.output, resume=args.resume, force=args.force,
@@ -241,7 +277,8 @@ def _continue(args: argparse.Namespace) -> int:
             print(f"\rcontinuation: {done}/{total} parameter values", end="", file=sys.stderr, flush=True)
 
     frame, folder, files = run_continue_command(args.config, parameter=args.parameter, output=args.output,
-                                                check=args.check, progress=progress)
+                                                check=args.check, progress=progress,
+                                                overrides=_set_overrides(args))
     if args.json:
         print(continuation_json(frame, folder, files))
     else:
@@ -269,19 +306,14 @@ def _report(args: argparse.Namespace) -> int:
 def _validate(args: argparse.Namespace) -> int:
     from wedgemc.study.config import load_config
 
-    config = load_config(args.config)
-    resolved = config.resolved()
+    config = load_config(args.config, overrides=_set_overrides(args))
     if args.json:
-        print(json.dumps(resolved, indent=2, default=str))
+        print(json.dumps(config.resolved(), indent=2, default=str))
         return EXIT_OK
-    print(f"{args.config}: valid (sha256 {config.sha256()[:16]}...)")
-    for table, values in resolved.items():
-        print(f"[{table}]")
-        if isinstance(values, dict):
-            for key, value in values.items():
-                print(f"  {key} = {value!r}")
-        else:
-            print(f"  {values!r}")
+    # TOML comments, then the resolved config as TOML: the output is itself a valid config.
+    changed = "".join(f"\n# --set {text}" for text in args.set)
+    print(f"# {args.config}: valid{changed}\n# sha256 {config.sha256()} (what determines the results)\n")
+    print(config.to_toml(), end="")
     return EXIT_OK
 
 

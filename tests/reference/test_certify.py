@@ -238,7 +238,7 @@ def test_certified_reproduces_golden_case_and_grid_events(case):
 
 
 def _both_detections(row: dict) -> tuple[dict, dict]:
-    from tests.engine.crosscheck import reference_orbit
+    from tests.support.crosscheck import reference_orbit
     out = []
     for detection in ("grid", "certified"):
         out.append(reference_orbit((row, dict(transient_periods=100, record_periods=16, detection=detection))))
@@ -249,7 +249,7 @@ def test_certified_classifies_random_instances_like_the_grid():
     """~100 random instances of both sets: rows periodic under both detections agree in word and events."""
     import multiprocessing
 
-    from tests.engine.crosscheck import random_instances
+    from tests.support.crosscheck import random_instances
 
     rows = random_instances(100, seed=31).drop(columns=["set"]).to_dict(orient="records")
     with multiprocessing.get_context("spawn").Pool(2) as pool:

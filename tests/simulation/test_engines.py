@@ -6,10 +6,8 @@ import pandas as pd
 import pytest
 
 from wedgemc import integrate_ensemble, simulate
-from wedgemc.commands.orbit import default_engine as orbit_default
 from wedgemc.errors import ConfigError
 from wedgemc.simulation import engines
-from wedgemc.study.runner import default_engine as study_default
 
 SHORT = {"transient_periods": 4, "record_periods": 4}
 
@@ -18,7 +16,13 @@ def test_one_default_everywhere():
     assert engines.DEFAULT_ENGINE == "taichi" and set(engines.ENGINES) == {"taichi", "reference"}
     for function in (simulate, integrate_ensemble):
         assert inspect.signature(function).parameters["engine"].default == engines.DEFAULT_ENGINE
-    assert orbit_default() == study_default() == engines.DEFAULT_ENGINE
+    from wedgemc.cli import build_parser
+
+    parser = build_parser()
+    for command in ("orbit", "study"):
+        engine_option = next(a for a in parser._subparsers._group_actions[0].choices[command]._actions
+                             if a.dest == "engine")
+        assert tuple(engine_option.choices) == tuple(engines.ENGINES)
 
 
 def test_an_unknown_engine_is_a_config_error_naming_the_choices():

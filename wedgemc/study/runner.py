@@ -132,11 +132,6 @@ class StudySummary:
         return out
 
 
-def default_engine() -> str:
-    """The default engine (:data:`wedgemc.simulation.engines.DEFAULT_ENGINE`)."""
-    return DEFAULT_ENGINE
-
-
 def start_engine(engine: str, config: StudyConfig) -> None:
     """Start the engine's runtime for this process with the study's ``[execution]`` settings.
 
@@ -177,7 +172,7 @@ def compute_shard(config: StudyConfig, folder: Path, shard: ShardRange, *, engin
     if config.classify.refine:
         from wedgemc.study.refinement import add_refinement_columns
 
-        table = add_refinement_columns(table, config.integrate, config.classify)
+        table = add_refinement_columns(table, config.integrate, config.classify, switching.initial_mode(config))
     identity = shard_identity(sha256, shard)
     extra: dict[str, Any] = {}
     if events is not None:
@@ -227,23 +222,28 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
     Raises
     ------
     ConfigError
-        Bad config, bad sampled instance or unusable output folder; nothing written.
+        Bad config, bad sampled instance, ``arch = "cuda"`` without a CUDA device or an
+        unusable output folder; nothing written.
     StudyError
         A shard failed with ``execution.on_shard_error = "stop"``.
     """
     if not isinstance(config, StudyConfig):
         config = load_config(config)
-    engine = engine or default_engine()
+    engine = engine or DEFAULT_ENGINE
     engine_class(engine).check_settings(config.integrate)  # a bad name or setting: ConfigError before writing
     folder = Path(output if output is not None else config.study.output).expanduser().resolve()
     total = validate_samples(config)
+    if engine == "taichi" and config.execution.arch == "cuda" and config.execution.backend == "local":
+        start_engine(engine, config)  # no CUDA device: a ConfigError before anything is written
     manifest = open_study_folder(folder, config, engine=engine, total=total, resume=resume, force=force)
     if switching_enabled(config):
         reconcile_switching(manifest)
     kept = len(manifest.shards)
-    pending = [s for s in shard_ranges(total, config.execution.batch_size) if s.index not in manifest.shards]
+    # The shard layout is the study's (a resumed study keeps it); batch_size now sets engine launches.
+    pending = [s for s in shard_ranges(total, manifest.batch_size) if s.index not in manifest.shards]
     run = {"started": utc_now(), "finished": None, "backend": config.execution.backend,
-           "resumed": bool(manifest.runs), "shards_computed": 0, "instances_computed": 0}
+           "resumed": bool(manifest.runs), "shards_computed": 0, "instances_computed": 0,
+           "execution": config.execution.as_dict(), "resolved_sha256": config.sha256(everything=True)}
     manifest.runs.append(run)
     manifest.state, manifest.finished = "running", None
     manifest.write()
@@ -374,5 +374,5 @@ def format_summary(summary: StudySummary) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["ENGINES", "StudyError", "StudySummary", "compute_shard", "default_engine", "format_summary",
+__all__ = ["ENGINES", "StudyError", "StudySummary", "compute_shard", "format_summary",
            "run_study", "start_engine"]
