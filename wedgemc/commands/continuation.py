@@ -32,7 +32,7 @@ from wedgemc.model.params import PARAMETER_NAMES
 from wedgemc.orbits.continuation import continue_orbit
 from wedgemc.report.branch_figures import write_branch_figure
 from wedgemc.orbits.refinement import (  # noqa: F401  (re-exported: the CLI's names)
-    REFINE_FIELDS, instance_columns, refine_fields, refine_instance, refine_orbit,
+    REFINE_FIELDS, finite_or_none, instance_columns, refine_fields, refine_instance, refine_orbit,
 )
 
 __all__ = ["REFINE_FIELDS", "continuation_json", "format_continuation", "format_refinement", "instance_columns",
@@ -151,7 +151,7 @@ def continuation_json(frame: pd.DataFrame, folder: Path, files: list[Path]) -> s
         "branches": int(frame["branch"].nunique()),
         "bifurcations": [
             {"type": row["bifurcation"], "value": float(row["value"]), "structure": row["structure"],
-             "critical": [_finite(row["critical_re"]), _finite(row["critical_im"])], "note": row["note"]}
+             "critical": [finite_or_none(row["critical_re"]), finite_or_none(row["critical_im"])], "note": row["note"]}
             for _, row in marked.iterrows()
         ],
         "output": str(folder), "files": [str(f) for f in files],

@@ -12,13 +12,14 @@ from typing import Any
 
 from wedgemc.orbits.periodic import RefinedOrbit, refine_simulated
 
-__all__ = ["REFINE_FIELDS", "instance_columns", "refine_fields", "refine_instance", "refine_orbit"]
+__all__ = ["REFINE_FIELDS", "finite_or_none", "instance_columns", "refine_fields", "refine_instance", "refine_orbit"]
 
 #: The ``--refine`` fields of ``wedgemc orbit --json`` (INTERFACE.md), in order.
 REFINE_FIELDS = ("refined", "residual", "newton_iterations", "eig_abs_max", "eigenvalues", "stable")
 
 
-def _finite(value: float) -> float | None:
+def finite_or_none(value: float) -> float | None:
+    """``value`` as a float, ``None`` when missing or not finite (JSON has no NaN)."""
     return float(value) if value is not None and math.isfinite(value) else None
 
 
@@ -36,18 +37,18 @@ def refine_fields(orbit: RefinedOrbit) -> dict[str, Any]:
     eig = orbit.stability.eigenvalues if refined else []
     out: dict[str, Any] = {
         "refined": refined,
-        "residual": _finite(newton.residual) if newton is not None else None,
+        "residual": finite_or_none(newton.residual) if newton is not None else None,
         "newton_iterations": int(newton.iterations) if newton is not None else 0,
-        "eig_abs_max": _finite(orbit.eig_abs_max) if refined else None,
+        "eig_abs_max": finite_or_none(orbit.eig_abs_max) if refined else None,
         "eigenvalues": [[float(v.real), float(v.imag)] for v in eig],
         "stable": bool(refined and orbit.stable),
         "refine_reason": "" if refined else (orbit.reason or "not refined"),
-        "eigenvalue_check": _finite(orbit.eigenvalue_check) if refined else None,
+        "eigenvalue_check": finite_or_none(orbit.eigenvalue_check) if refined else None,
         "section_mode": orbit.state.mode.label if refined else None,
     }
     if refined:
         point = orbit.switching_point()
-        out["refined_switching_point"] = {k: (v if isinstance(v, str) else _finite(v)) for k, v in point.items()}
+        out["refined_switching_point"] = {k: (v if isinstance(v, str) else finite_or_none(v)) for k, v in point.items()}
     return out
 
 
