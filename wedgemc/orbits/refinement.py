@@ -14,7 +14,7 @@ from wedgemc.orbits.periodic import RefinedOrbit, refine_simulated
 
 __all__ = ["REFINE_FIELDS", "finite_or_none", "instance_columns", "refine_fields", "refine_instance", "refine_orbit"]
 
-#: The ``--refine`` fields of ``wedgemc orbit --json`` (INTERFACE.md), in order.
+#: The ``--refine`` fields of ``wedgemc orbit --json`` (README, *Commands*), in order.
 REFINE_FIELDS = ("refined", "residual", "newton_iterations", "eig_abs_max", "eigenvalues", "stable")
 
 

@@ -23,14 +23,14 @@ def simulate(
     classify: ClassifySettings | Mapping[str, Any] | None = None,
     samples_per_period: int = 400,
 ) -> OrbitResult:
-    """Integrate and classify one instance (INTERFACE.md Python API).
+    """Integrate and classify one instance (README, *Python API*).
 
     Parameters
     ----------
     params
         Model parameters.
     initial
-        Initial state; ``None`` is the static equilibrium (MODEL.md §9).
+        Initial state; ``None`` is the static equilibrium (README, *The model*).
     periods
         Forcing periods at the end of the record window to sample densely into
         ``timeseries``: an int, ``"auto"`` (two attractor periods, at least 2) or ``None``
