@@ -12,13 +12,14 @@ from typing import Any
 
 from wedgemc.orbits.periodic import RefinedOrbit, refine_simulated
 
-__all__ = ["REFINE_FIELDS", "instance_columns", "refine_fields", "refine_instance", "refine_orbit"]
+__all__ = ["REFINE_FIELDS", "finite_or_none", "instance_columns", "refine_fields", "refine_instance", "refine_orbit"]
 
 #: The ``--refine`` fields of ``wedgemc orbit --json`` (README, *Commands*), in order.
 REFINE_FIELDS = ("refined", "residual", "newton_iterations", "eig_abs_max", "eigenvalues", "stable")
 
 
 def finite_or_none(value: float) -> float | None:
+    """``value`` as a float, ``None`` when missing or not finite (JSON has no NaN)."""
     return float(value) if value is not None and math.isfinite(value) else None
 
 
