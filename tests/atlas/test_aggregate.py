@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import tracemalloc
 
@@ -10,17 +11,30 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from scipy import stats
 
 from tests.atlas.synthetic import write_synthetic_shards
 from wedgemc.atlas.aggregate import ATLAS_METADATA_KEY, AtlasAxis, aggregate_atlas, atlas_axes, write_atlas
 from wedgemc.atlas.shards import read_instances
+from wedgemc.status import Status
 from wedgemc.study.config import parse_config
 
-STATUSES = ("periodic", "aperiodic", "no_motion", "diverged", "unconverged")
+STATUSES = tuple(s.label for s in Status)
 AXES = [AtlasAxis("theta", 0.2, 1.4, 7), AtlasAxis("mu", 0.05, 0.6, 5), AtlasAxis("Omega", 0.5, 20.0, 4, log=True)]
 
 
-def pandas_atlas(frame: pd.DataFrame, axes: list[AtlasAxis]) -> pd.DataFrame:
+def jeffreys(k: pd.Series, n: pd.Series, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
+    """Jeffreys interval through scipy's ``beta.interval``, low = 0 at k = 0, high = 1 at k = n."""
+    k, n = k.to_numpy(float), n.to_numpy(float)
+    low, high = np.full(len(k), np.nan), np.full(len(k), np.nan)
+    for i in np.flatnonzero(n > 0):
+        low[i], high[i] = stats.beta.interval(confidence, k[i] + 0.5, n[i] - k[i] + 0.5)
+        low[i] = 0.0 if k[i] == 0 else low[i]
+        high[i] = 1.0 if k[i] == n[i] else high[i]
+    return low, high
+
+
+def pandas_atlas(frame: pd.DataFrame, axes: list[AtlasAxis], threshold: float = 0.05) -> pd.DataFrame:
     """The same aggregation in memory, written the obvious pandas way."""
     shape = tuple(a.bins for a in axes)
     cell = np.ravel_multi_index([a.index(frame[a.name].to_numpy()) for a in axes], shape)
@@ -30,26 +44,37 @@ def pandas_atlas(frame: pd.DataFrame, axes: list[AtlasAxis]) -> pd.DataFrame:
     out["count"] = groups.size()
     out["count"] = out["count"].fillna(0).astype(np.int64)
     out["stuck_prone_fraction"] = groups["stuck_prone"].mean()
-    out["mean_stuck_fraction"] = groups["stuck_fraction"].mean()
-    out["mean_stick_fraction"] = groups["stick_fraction"].mean()
-    out["mean_n_impacts"] = groups["n_impacts"].mean()
+    stuck = groups["stuck_prone"].sum().reindex(out.index, fill_value=0)
+    out["stuck_prone_fraction_low"], out["stuck_prone_fraction_high"] = jeffreys(stuck, out["count"])
+    out["verdict"] = np.where(out["stuck_prone_fraction_high"] < threshold, "stuck_free",
+                              np.where(out["stuck_prone_fraction_low"] > threshold, "stuck_prone", "undetermined"))
+    out.loc[out["count"] == 0, "verdict"] = None
+    for mean, column in (("mean_stuck_fraction", "stuck_fraction"), ("mean_stick_fraction", "stick_fraction"),
+                         ("mean_n_impacts", "n_impacts")):
+        out[mean] = groups[column].mean()
+        out[f"{mean}_se"] = groups[column].std(ddof=1) / np.sqrt(groups[column].count())
     families = frame.groupby(["cell", "structure_family"]).size().rename("n").reset_index()
     top = families.sort_values(["cell", "n", "structure_family"], ascending=[True, False, True]).drop_duplicates("cell")
     out["dominant_structure"] = top.set_index("cell")["structure_family"]
     out["dominant_structure_share"] = top.set_index("cell")["n"] / out["count"]
+    top_n = top.set_index("cell")["n"].reindex(out.index, fill_value=0)
+    out["dominant_structure_share_low"], out["dominant_structure_share_high"] = jeffreys(top_n, out["count"])
     attractors = frame[frame["status"].isin(["periodic", "no_motion"])]
     out["n_structures"] = attractors.groupby("cell")["structure_family"].nunique()
     out["n_structures"] = out["n_structures"].fillna(0).astype(np.int32)
     shares = pd.crosstab(frame["cell"], frame["status"], normalize="index")
+    counts = pd.crosstab(frame["cell"], frame["status"]).reindex(out.index, fill_value=0)
     for status in STATUSES:
         out[f"share_{status}"] = shares[status] if status in shares else 0.0
         out.loc[out["count"] > 0, f"share_{status}"] = out.loc[out["count"] > 0, f"share_{status}"].fillna(0.0)
+        k = counts[status] if status in counts else pd.Series(0, index=out.index)
+        out[f"share_{status}_low"], out[f"share_{status}_high"] = jeffreys(k, out["count"])
     return out.reset_index(drop=True)
 
 
 def assert_atlas_matches(atlas: pd.DataFrame, expected: pd.DataFrame) -> None:
     for column in expected.columns:
-        if column == "dominant_structure":
+        if column in ("dominant_structure", "verdict"):
             got = atlas[column].astype(object).where(atlas[column].notna(), None).tolist()
             want = expected[column].astype(object).where(expected[column].notna(), None).tolist()
             assert got == want
@@ -73,6 +98,31 @@ def test_small_atlas_matches_pandas_groupby(tmp_path):
     assert (empty["n_structures"] == 0).all()
     shares = atlas.loc[atlas["count"] > 0, [f"share_{s}" for s in STATUSES]].sum(axis=1)
     np.testing.assert_allclose(shares, 1.0)
+
+
+def test_atlas_columns_and_dtypes(tmp_path):
+    paths = write_synthetic_shards(tmp_path, 400, 400, seed=2)
+    atlas = aggregate_atlas(paths, [AtlasAxis("theta", 0.2, 2.0, 4)], confidence=0.9, threshold=0.3)
+    shares = ["stuck_prone_fraction", "dominant_structure_share", *(f"share_{s}" for s in STATUSES)]
+    means = ["mean_stuck_fraction", "mean_stick_fraction", "mean_n_impacts"]
+    expected = ["count", "verdict", "dominant_structure", "n_structures", *means, *(f"{m}_se" for m in means),
+                *shares, *(f"{s}_low" for s in shares), *(f"{s}_high" for s in shares)]
+    assert set(expected) <= set(atlas.columns)
+    assert atlas["count"].dtype == np.int64 and atlas["n_structures"].dtype == np.int32
+    for column in expected[4:]:
+        assert atlas[column].dtype == np.float64, column
+    filled = atlas["count"] > 0
+    assert set(atlas.loc[filled, "verdict"]) <= {"stuck_free", "undetermined", "stuck_prone"}
+    assert atlas.loc[~filled, "verdict"].isna().all() and (~filled).any()
+    for share in shares:
+        ok = atlas.loc[filled]
+        assert ((ok[f"{share}_low"] <= ok[share]) & (ok[share] <= ok[f"{share}_high"])).all(), share
+    # The verdicts follow the 90 % intervals and the threshold passed in.
+    assert_atlas_matches(atlas[["stuck_prone_fraction_low"]],
+                         pd.DataFrame({"stuck_prone_fraction_low": jeffreys(
+                             atlas["stuck_prone_fraction"] * atlas["count"], atlas["count"], 0.9)[0]}))
+    with pytest.raises(ValueError, match="confidence"):
+        aggregate_atlas(paths, [AtlasAxis("theta", 0.2, 2.0, 4)], confidence=1.5)
 
 
 def test_cell_layout_is_c_order_with_centres_and_edges(tmp_path):
@@ -145,11 +195,13 @@ def test_axes_from_config_choice_uniform_and_normal(tmp_path):
 def test_write_atlas_round_trips_with_axis_metadata(tmp_path):
     paths = write_synthetic_shards(tmp_path, 500, 250)
     atlas = aggregate_atlas(paths, AXES[:1])
-    path = write_atlas(atlas, tmp_path / "atlas" / "atlas.parquet", AXES[:1])
+    path = write_atlas(atlas, tmp_path / "atlas" / "atlas.parquet", AXES[:1], confidence=0.9, threshold=0.1)
     back = pd.read_parquet(path)
     assert list(back.columns) == list(atlas.columns)
-    assert pq.read_schema(path).field("dominant_structure").type == pa.string()
-    assert b"theta" in pq.read_schema(path).metadata[ATLAS_METADATA_KEY]
+    for column in ("dominant_structure", "verdict"):
+        assert pq.read_schema(path).field(column).type == pa.string()
+    meta = json.loads(pq.read_schema(path).metadata[ATLAS_METADATA_KEY])
+    assert meta["axes"][0]["name"] == "theta" and (meta["confidence"], meta["threshold"]) == (0.9, 0.1)
 
 
 def test_million_rows_aggregate_in_bounded_memory(tmp_path):

@@ -203,6 +203,11 @@ ERROR_CASES = [
     ("atlas-bins-zero", with_tables(vary=U2, atlas={"axes": ["mu"], "bins": [0]}), "atlas.bins[0]"),
     ("atlas-bins-length", with_tables(vary=U2, atlas={"axes": ["mu", "theta"], "bins": [10]}), "atlas.bins"),
     ("atlas-bins-float", with_tables(vary=U2, atlas={"axes": ["mu"], "bins": [2.5]}), "atlas.bins[0]"),
+    ("atlas-confidence-one", with_tables(vary=U2, atlas={"axes": ["mu"], "confidence": 1.0}), "atlas.confidence"),
+    ("atlas-confidence-zero", with_tables(vary=U2, atlas={"axes": ["mu"], "confidence": 0}), "atlas.confidence"),
+    ("atlas-confidence-percent", with_tables(vary=U2, atlas={"axes": ["mu"], "confidence": 95}), "atlas.confidence"),
+    ("atlas-confidence-string", with_tables(vary=U2, atlas={"axes": ["mu"], "confidence": "high"}),
+     "atlas.confidence"),
     # [sensitivity]
     ("sens-unknown", with_tables(study={"name": "t", "seed": 1, "sampler": "sobol"}, vary=U2,
                                  sensitivity={"method": "sobol", "output": ["n_impacts"]}), "sensitivity.output"),
@@ -302,7 +307,7 @@ def test_full_config_round_trip(tmp_path):
     assert data["integrate"] == {"transient_periods": 100, "record_periods": 16, "steps_per_period": 256,
                                  "v_stick_tol": 1e-5, "max_events_per_period": 20000}
     assert data["classify"] == {"max_period": 8, "periodicity_tol": 1e-6, "refine": False}
-    assert data["atlas"] == {"axes": ["theta", "mu"], "bins": [20, 10]}
+    assert data["atlas"] == {"axes": ["theta", "mu"], "bins": [20, 10], "confidence": 0.95}
     assert data["report"] == {"stuck_free_threshold": 0.05}
     assert data["output"] == {"switching": True}
     assert data["execution"] == {"arch": "cpu", "batch_size": 4096, "backend": "local", "scheduler": "",

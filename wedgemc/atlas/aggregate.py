@@ -1,14 +1,18 @@
 """Out-of-core atlas: the instance shards aggregated onto a grid of 1 to 3 axes.
 
-``atlas/atlas.parquet`` (INTERFACE.md) has one row per grid cell (empty cells included,
+``atlas/atlas.parquet`` (README, *Atlas*) has one row per grid cell (empty cells included,
 C order, the first axis slowest) with, per axis ``a``: ``a_bin`` (index), ``a`` (bin
 centre), ``a_low`` and ``a_high`` (edges); then ``count``, ``stuck_prone_fraction``,
-``mean_stuck_fraction``, ``mean_stick_fraction``, ``mean_n_impacts``,
-``dominant_structure`` (the most frequent ``structure_family``, ties to the
-alphabetically first) and ``dominant_structure_share``, ``n_structures`` (distinct
+``verdict`` (``stuck_free`` / ``undetermined`` / ``stuck_prone``,
+:mod:`wedgemc.atlas.verdicts`), ``mean_stuck_fraction``, ``mean_stick_fraction``,
+``mean_n_impacts``, ``dominant_structure`` (the most frequent ``structure_family``, ties
+to the alphabetically first) and ``dominant_structure_share``, ``n_structures`` (distinct
 families of the identified attractors — periodic and ``NM`` rows — in the cell: the
-multistability count) and one ``share_<status>`` column per status. Means skip NaN;
-an empty cell has ``count = 0``, NaN shares and no dominant structure.
+multistability count) and one ``share_<status>`` column per status of
+:class:`wedgemc.status.Status`. Every share ``s`` is followed by ``s_low`` and ``s_high``,
+its Jeffreys interval at ``[atlas] confidence`` (:mod:`wedgemc.atlas.intervals`); every
+mean ``m`` by ``m_se``, its standard error. Means skip NaN; an empty cell has
+``count = 0``, NaN shares, intervals and means, no dominant structure and no verdict.
 
 Bins (:func:`atlas_axes`): uniform over the ``[vary]`` range, in log space for
 ``loguniform``; grid and choice axes are widened by half a spacing at each end, so that
@@ -16,7 +20,10 @@ with one bin per value every cell is centred on a value; normal draws and table 
 are binned over the range seen in the data. An axis with a single value gets one bin.
 
 Memory is bounded by cells x families, not by rows: the shards are streamed as Arrow
-record batches (:mod:`pyarrow.dataset`) and only per-cell counters are kept.
+record batches (:mod:`pyarrow.dataset`) and only per-cell counters are kept (counts, sums
+and sums of squares); shares, intervals, standard errors and verdicts are computed from
+them on the cell table (:func:`cell_statistics`), which does not depend on how cells are
+laid out.
 """
 
 from __future__ import annotations
@@ -35,7 +42,9 @@ import pyarrow.compute as pc
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
+from wedgemc.atlas.intervals import DEFAULT_CONFIDENCE, binomial_interval, check_confidence, mean_standard_error
 from wedgemc.atlas.shards import atomic_write
+from wedgemc.atlas.verdicts import DEFAULT_THRESHOLD, cell_verdicts
 from wedgemc.status import Status
 
 if TYPE_CHECKING:  # a type only: importing wedgemc.study here would make the import order matter
@@ -160,6 +169,7 @@ class _CellCounters:
         self.count = np.zeros(n_cells, np.int64)
         self.stuck_prone = np.zeros(n_cells, np.int64)
         self.sums = {name: np.zeros(n_cells) for name in _MEAN_COLUMNS}
+        self.squares = {name: np.zeros(n_cells) for name in _MEAN_COLUMNS}
         self.finite = {name: np.zeros(n_cells, np.int64) for name in _MEAN_COLUMNS}
         self.status = np.zeros((n_cells, len(STATUS_LABELS)), np.int64)
         self.family_ids: dict[str, int] = {}
@@ -174,6 +184,7 @@ class _CellCounters:
             values = batch.column(column).to_numpy(zero_copy_only=False).astype(float)
             ok = np.isfinite(values)
             self.sums[out] += np.bincount(cell[ok], weights=values[ok], minlength=n)
+            self.squares[out] += np.bincount(cell[ok], weights=values[ok] ** 2, minlength=n)
             self.finite[out] += np.bincount(cell[ok], minlength=n)
         status = _codes(batch.column("status"), {label: i for i, label in enumerate(STATUS_LABELS)})
         k = len(STATUS_LABELS)
@@ -207,7 +218,8 @@ def _codes(column: pa.Array | pa.ChunkedArray, table: dict[str, int], grow: bool
     return np.asarray(lookup, dtype=np.int64)[encoded.indices.to_numpy(zero_copy_only=False)]
 
 
-def aggregate_atlas(paths: Sequence[Path], axes: Sequence[AtlasAxis], *, batch_rows: int = 65536,
+def aggregate_atlas(paths: Sequence[Path], axes: Sequence[AtlasAxis], *, confidence: float = DEFAULT_CONFIDENCE,
+                    threshold: float = DEFAULT_THRESHOLD, batch_rows: int = 65536,
                     memory_pool: pa.MemoryPool | None = None) -> pd.DataFrame:
     """Aggregate instance shards onto ``axes`` (the atlas table of the module docstring).
 
@@ -217,6 +229,10 @@ def aggregate_atlas(paths: Sequence[Path], axes: Sequence[AtlasAxis], *, batch_r
         Instance shard files (:data:`wedgemc.atlas.shards.INSTANCE_SCHEMA`).
     axes
         1 to 3 axes; ``axes[0]`` varies slowest in the output.
+    confidence
+        Level of the share intervals (``[atlas] confidence``), in (0, 1).
+    threshold
+        Stuck-prone share of the verdicts (``[report] stuck_free_threshold``).
     batch_rows
         Rows per streamed record batch (bounds the memory).
     memory_pool
@@ -224,6 +240,7 @@ def aggregate_atlas(paths: Sequence[Path], axes: Sequence[AtlasAxis], *, batch_r
     """
     if not 1 <= len(axes) <= 3:
         raise ValueError("an atlas has 1 to 3 axes")
+    confidence = check_confidence(confidence)
     shape = tuple(axis.bins for axis in axes)
     counters = _CellCounters(math.prod(shape))
     columns = list(dict.fromkeys([axis.name for axis in axes] + ["status", "structure_family", "stuck_prone",
@@ -233,10 +250,12 @@ def aggregate_atlas(paths: Sequence[Path], axes: Sequence[AtlasAxis], *, batch_r
             continue
         index = [axis.index(batch.column(axis.name).to_numpy(zero_copy_only=False)) for axis in axes]
         counters.add(np.ravel_multi_index(index, shape), batch)
-    return _atlas_frame(axes, shape, counters)
+    return _atlas_frame(axes, shape, counters, confidence, threshold)
 
 
-def _atlas_frame(axes: Sequence[AtlasAxis], shape: tuple[int, ...], counters: _CellCounters) -> pd.DataFrame:
+def _atlas_frame(axes: Sequence[AtlasAxis], shape: tuple[int, ...], counters: _CellCounters,
+                 confidence: float, threshold: float) -> pd.DataFrame:
+    """The grid's axis columns, then the statistics of every cell."""
     out: dict[str, np.ndarray] = {}
     grid = np.unravel_index(np.arange(counters.n_cells), shape)
     for axis, index in zip(axes, grid):
@@ -244,15 +263,42 @@ def _atlas_frame(axes: Sequence[AtlasAxis], shape: tuple[int, ...], counters: _C
         out[f"{axis.name}_bin"] = index.astype(np.int32)
         out[axis.name] = axis.centres()[index]
         out[f"{axis.name}_low"], out[f"{axis.name}_high"] = edges[index], edges[index + 1]
+    out.update(cell_statistics(counters, confidence, threshold))
+    frame = pd.DataFrame(out)
+    for column in ("dominant_structure", "verdict"):
+        frame[column] = frame[column].astype(object)
+    return frame
+
+
+def _share_columns(name: str, k: np.ndarray, n: np.ndarray, confidence: float) -> dict[str, np.ndarray]:
+    """``name``, ``name_low``, ``name_high``: the share ``k / n`` and its interval (NaN where ``n = 0``)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = np.where(n > 0, k / np.where(n > 0, n, 1), np.nan)
+    low, high = binomial_interval(k, n, confidence)
+    return {name: share, f"{name}_low": low, f"{name}_high": high}
+
+
+def cell_statistics(counters: _CellCounters, confidence: float = DEFAULT_CONFIDENCE,
+                    threshold: float = DEFAULT_THRESHOLD) -> dict[str, np.ndarray]:
+    """Shares with intervals, means with standard errors, dominant family and verdict per cell.
+
+    Computed from the per-cell counters alone, so any cell layout (a grid, leaf cells of
+    a refinement, the points of a basin study) gets the same columns, in the order of
+    the module docstring.
+    """
+    out: dict[str, np.ndarray] = {}
     count = counters.count
     with np.errstate(invalid="ignore", divide="ignore"):
         out["count"] = count
-        out["stuck_prone_fraction"] = np.where(count > 0, counters.stuck_prone / count, np.nan)
+        out.update(_share_columns("stuck_prone_fraction", counters.stuck_prone, count, confidence))
+        out["verdict"] = cell_verdicts(out["stuck_prone_fraction_low"], out["stuck_prone_fraction_high"], count,
+                                       threshold)
         for name in _MEAN_COLUMNS:
             finite = counters.finite[name]
             out[name] = np.where(finite > 0, counters.sums[name] / finite, np.nan)
+            out[f"{name}_se"] = mean_standard_error(counters.sums[name], counters.squares[name], finite)
         dominant = np.full(counters.n_cells, None, dtype=object)
-        share = np.full(counters.n_cells, np.nan)
+        top_count = np.zeros(counters.n_cells, np.int64)
         n_structures = np.zeros(counters.n_cells, np.int32)
         families = counters.family_table()
         if len(families):
@@ -260,35 +306,50 @@ def _atlas_frame(axes: Sequence[AtlasAxis], shape: tuple[int, ...], counters: _C
             top = per_family.sort_values(["cell", "n", "family"], ascending=[True, False, True]).drop_duplicates("cell")
             cells = top["cell"].to_numpy()
             dominant[cells] = top["family"].to_numpy()
-            share[cells] = top["n"].to_numpy() / count[cells]
+            top_count[cells] = top["n"].to_numpy()
             distinct = families[families["attractor"]].groupby("cell")["family"].nunique()
             n_structures[distinct.index.to_numpy()] = distinct.to_numpy()
         out["dominant_structure"] = dominant
-        out["dominant_structure_share"] = share
+        out.update(_share_columns("dominant_structure_share", top_count, count, confidence))
         out["n_structures"] = n_structures
         for i, label in enumerate(STATUS_LABELS):
-            out[f"share_{label}"] = np.where(count > 0, counters.status[:, i] / count, np.nan)
-    frame = pd.DataFrame(out)
-    frame["dominant_structure"] = frame["dominant_structure"].astype(object)
-    return frame
+            out.update(_share_columns(f"share_{label}", counters.status[:, i], count, confidence))
+    return out
 
 
-def write_atlas(frame: pd.DataFrame, path: Path, axes: Sequence[AtlasAxis]) -> Path:
-    """Write an atlas table atomically, with the axes in the Parquet metadata."""
+def write_atlas(frame: pd.DataFrame, path: Path, axes: Sequence[AtlasAxis], *,
+                confidence: float = DEFAULT_CONFIDENCE, threshold: float = DEFAULT_THRESHOLD) -> Path:
+    """Write an atlas table atomically, with the axes, the confidence and the verdict
+    threshold it was computed with in the Parquet metadata."""
     table = pa.Table.from_pandas(frame, preserve_index=False)
-    table = table.cast(table.schema.set(table.schema.get_field_index("dominant_structure"),
-                                        pa.field("dominant_structure", pa.string())))
-    meta = {ATLAS_METADATA_KEY: json.dumps({"axes": [asdict(a) for a in axes]}).encode()}
+    for column in ("dominant_structure", "verdict"):
+        if column in table.schema.names:
+            table = table.cast(table.schema.set(table.schema.get_field_index(column), pa.field(column, pa.string())))
+    meta = {ATLAS_METADATA_KEY: json.dumps({"axes": [asdict(a) for a in axes], "confidence": confidence,
+                                            "threshold": threshold}).encode()}
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
     return atomic_write(path, lambda stream: pq.write_table(table, stream))
 
 
 def build_atlas(config: StudyConfig, folder: Path, paths: Sequence[Path]) -> Path:
-    """Aggregate the shards ``paths`` of a study onto its ``[atlas]`` and write ``atlas/atlas.parquet``."""
+    """Aggregate the shards ``paths`` of a study onto its ``[atlas]`` and write ``atlas/atlas.parquet``.
+
+    The verdicts use ``[report] stuck_free_threshold`` (its default when the study has no
+    ``[report]``), the intervals ``[atlas] confidence``.
+    """
     axes = atlas_axes(config, paths)
-    frame = aggregate_atlas(paths, axes)
-    return write_atlas(frame, Path(folder) / ATLAS_DIR / ATLAS_FILE, axes)
+    confidence, threshold = atlas_levels(config)
+    frame = aggregate_atlas(paths, axes, confidence=confidence, threshold=threshold)
+    return write_atlas(frame, Path(folder) / ATLAS_DIR / ATLAS_FILE, axes, confidence=confidence,
+                       threshold=threshold)
+
+
+def atlas_levels(config: StudyConfig) -> tuple[float, float]:
+    """``([atlas] confidence, [report] stuck_free_threshold)`` of a config, defaults where absent."""
+    confidence = config.atlas.confidence if config.atlas is not None else DEFAULT_CONFIDENCE
+    threshold = config.report.stuck_free_threshold if config.report is not None else DEFAULT_THRESHOLD
+    return confidence, threshold
 
 
 __all__ = ["ATLAS_DIR", "ATLAS_FILE", "ATLAS_METADATA_KEY", "AtlasAxis", "aggregate_atlas", "atlas_axes",
-           "build_atlas", "observed_ranges", "write_atlas"]
+           "atlas_levels", "build_atlas", "cell_statistics", "observed_ranges", "write_atlas"]

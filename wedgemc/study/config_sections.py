@@ -15,6 +15,8 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from wedgemc.atlas.intervals import DEFAULT_CONFIDENCE
+from wedgemc.atlas.verdicts import DEFAULT_THRESHOLD
 from wedgemc.errors import ConfigError, nearest_key_hint
 from wedgemc.study.config_types import (
     check_bool, check_choice, check_int, check_keys, check_number, check_table, missing, toml_type,
@@ -159,10 +161,14 @@ class AtlasSection:
         1 to 3 distinct names.
     bins
         Bins per axis (>= 1), one per axis; a single integer is used for every axis.
+    confidence
+        Level in (0, 1) of the binomial interval of every share of the atlas (Jeffreys,
+        :mod:`wedgemc.atlas.intervals`), on which the cell verdicts rest.
     """
 
     axes: tuple[str, ...]
     bins: tuple[int, ...] | int = DEFAULT_BINS
+    confidence: float = DEFAULT_CONFIDENCE
 
     def __post_init__(self) -> None:
         from wedgemc.study.config_vary import AXIS_ALIASES, VARY_NAMES
@@ -191,18 +197,22 @@ class AtlasSection:
             raise ConfigError("atlas.bins", list(bins),
                               f"one bin count per axis: {len(normalised)} values for axes {list(normalised)}")
         object.__setattr__(self, "bins", tuple(check_int(f"atlas.bins[{i}]", b, 1) for i, b in enumerate(bins)))
+        confidence = check_number("atlas.confidence", self.confidence, "a number in (0, 1), e.g. 0.95")
+        if not 0 < confidence < 1:
+            raise ConfigError("atlas.confidence", confidence, "a number strictly between 0 and 1, e.g. 0.95")
+        object.__setattr__(self, "confidence", confidence)
 
     @classmethod
     def from_table(cls, values: Mapping[str, Any] | None) -> "AtlasSection":
         """From an ``[atlas]`` table (``axes`` required)."""
         values = check_table("atlas", values if values is not None else {})
         if "axes" not in values:
-            check_keys("atlas", values, ["axes", "bins"])
+            check_keys("atlas", values, [f.name for f in fields(cls)])
             raise missing("atlas.axes", "an array of 1 to 3 varied parameter names")
         return _from_table(cls, "atlas", values)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"axes": list(self.axes), "bins": list(self.bins)}
+        return {"axes": list(self.axes), "bins": list(self.bins), "confidence": self.confidence}
 
 
 # --------------------------------------------------------------------------- [sensitivity]
@@ -290,10 +300,12 @@ class ReportSection:
     Attributes
     ----------
     stuck_free_threshold
-        Stuck-prone share in [0, 1] below which an atlas cell counts as stuck-free.
+        Stuck-prone share in [0, 1] of the atlas verdicts: a cell is stuck-free when the
+        upper bound of its share's interval lies below it, stuck-prone when the lower bound
+        lies above it (:mod:`wedgemc.atlas.verdicts`; read by the atlas even without a report).
     """
 
-    stuck_free_threshold: float = 0.05
+    stuck_free_threshold: float = DEFAULT_THRESHOLD
 
     def __post_init__(self) -> None:
         value = check_number("report.stuck_free_threshold", self.stuck_free_threshold, "a number in [0, 1]")
