@@ -4,15 +4,19 @@ from __future__ import annotations
 
 import math
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import pytest
+from matplotlib.colors import to_rgb
 
 from tests.atlas.synthetic import write_synthetic_shards
 from tests.report import kit
 from wedgemc.atlas.aggregate import AtlasAxis, aggregate_atlas
+from wedgemc.atlas.intervals import binomial_interval, instances_to_decide
 from wedgemc.atlas.shards import read_instances
-from wedgemc.report import atlas_figures, sensitivity_figures, style, sweep_figures, tables
+from wedgemc.atlas.verdicts import cell_verdicts
+from wedgemc.report import atlas_figures, decisions, sensitivity_figures, style, sweep_figures, tables
 from wedgemc.report.html import structure_html, table_html
 
 
@@ -78,24 +82,34 @@ def test_structure_strings_become_html():
     assert "25.0%" in table and 'class="stuck"' in table
 
 
-def _hand_atlas(shares: np.ndarray, families: np.ndarray, axes) -> pd.DataFrame:
-    return pd.DataFrame({"count": np.where(np.isnan(shares.ravel()), 0, 10),
-                         "stuck_prone_fraction": shares.ravel(), "dominant_structure": families.ravel()})
+def _hand_atlas(shares: np.ndarray, families: np.ndarray, axes, count: int = 100) -> pd.DataFrame:
+    """An atlas of ``count`` instances per non-empty cell with the given stuck-prone shares."""
+    n = np.where(np.isnan(shares.ravel()), 0, count)
+    k = np.rint(np.nan_to_num(shares.ravel()) * n)
+    low, high = binomial_interval(k, n, 0.95)
+    return pd.DataFrame({"count": n, "stuck_prone_fraction": shares.ravel(), "stuck_prone_fraction_low": low,
+                         "stuck_prone_fraction_high": high, "verdict": cell_verdicts(low, high, n, 0.05),
+                         "dominant_structure": families.ravel()})
 
 
-def test_design_window_lists_the_stuck_free_theta_ranges():
+def test_design_window_lists_certified_and_undetermined_theta_ranges():
     theta = AtlasAxis("theta", math.radians(20), math.radians(70), 5)  # 10 degree bins
     mu = AtlasAxis("mu", 0.1, 0.3, 2)
+    # 100 instances per cell: 0 and 1 stuck-prone are certified stuck-free, 2-9 undetermined.
     shares = np.array([[1.0, 1.0], [0.5, 1.0], [0.0, 0.8], [0.01, 0.0], [0.02, np.nan]])  # theta slowest
     families = np.full(shares.shape, "P_{5}", dtype=object)
-    window, axis = tables.design_window(_hand_atlas(shares, families, [theta, mu]), [theta, mu], 0.05)
+    window, axis = tables.design_window(_hand_atlas(shares, families, [theta, mu]), [theta, mu])
     assert axis == "theta"
     assert window["range_mu"].tolist() == ["0.1–0.2", "0.2–0.3"]
-    assert window["stuck_free"].tolist() == ["40–70°", "50–60°"]
-    np.testing.assert_allclose(window["widest"], [30.0, 10.0])
-    assert window["industry_angle_free"].tolist() == [False, False]  # 37.5 deg lies in the 30-40 deg bin
-    none, _ = tables.design_window(_hand_atlas(np.ones((5, 2)), families, [theta, mu]), [theta, mu], 0.05)
-    assert (none["stuck_free"] == "none").all()
+    assert window["stuck_free"].tolist() == ["40–60°", "50–60°"]
+    assert window["undetermined"].tolist() == ["60–70°", "none"]
+    np.testing.assert_allclose(window["widest"], [20.0, 10.0])
+    assert window["industry_angle"].tolist() == ["stuck-prone", "stuck-prone"]  # 37.5 deg is in the 30-40 deg bin
+    # The same shares from 10 instances per cell certify nothing.
+    few, _ = tables.design_window(_hand_atlas(shares, families, [theta, mu], count=10), [theta, mu])
+    assert (few["stuck_free"] == "none").all() and few["undetermined"].tolist() == ["40–70°", "50–60°"]
+    none, _ = tables.design_window(_hand_atlas(np.ones((5, 2)), families, [theta, mu]), [theta, mu])
+    assert (none["stuck_free"] == "none").all() and (none["undetermined"] == "none").all()
 
 
 def test_structure_regions_and_intervals():
@@ -145,3 +159,58 @@ def test_bifurcation_diagram_from_synthetic_switching_points(tmp_path):
                                                units="dimensionless", last_periods=4))
     _blank_free(sweep_figures.plot_bifurcation(events.iloc[:0], instances, atlas, axis, colors,
                                                tmp_path / "empty.png"))
+
+
+def test_undetermined_cells_say_how_many_instances_decide_them():
+    theta = AtlasAxis("theta", math.radians(20), math.radians(70), 5)
+    mu = AtlasAxis("mu", 0.1, 0.3, 2)
+    shares = np.array([[0.0, 0.05], [0.2, 0.02], [1.0, 0.0], [0.0, 0.1], [np.nan, 0.5]])
+    families = np.full(shares.shape, "P_{5}", dtype=object)
+    atlas = _hand_atlas(shares, families, [theta, mu], count=20)
+    cells = decisions.undetermined_cells(atlas, [theta, mu], 0.05, 0.95, units="SI")
+    assert len(cells) == int((atlas["verdict"] == "undetermined").sum()) == 6
+    decidable = cells.dropna(subset=["needed"])
+    for share, needed in zip(decidable["share"], decidable["needed"]):
+        assert needed == instances_to_decide(share, 0.05, 0.95)
+    assert (decidable["more"] == decidable["needed"] - 20).all()
+    assert cells["more"].is_monotonic_increasing or cells["more"].isna().iloc[-1]
+    at_threshold = cells[cells["share"] == 0.05]
+    assert len(at_threshold) == 1 and at_threshold["needed"].isna().all()  # cannot be decided
+    assert at_threshold.index[0] == len(cells) - 1  # listed last
+    assert set(cells.columns) >= {"range_theta", "range_mu", "instances", "stuck_prone", "low", "high"}
+    summary = decisions.undetermined_summary(cells, 0.95, 0.05)
+    assert "6 undetermined cells" in summary and "1 cannot be decided" in summary
+
+
+def test_few_instances_warning():
+    theta = AtlasAxis("theta", math.radians(20), math.radians(70), 5)
+    mu = AtlasAxis("mu", 0.1, 0.3, 2)
+    shares = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 0.0], [1.0, 0.0], [0.0, 0.0]])
+    families = np.full(shares.shape, "P_{5}", dtype=object)
+    one = _hand_atlas(shares, families, [theta, mu], count=1)
+    warning = decisions.few_instances_warning(one, 0.05, 0.95)
+    assert warning is not None and "median of 1 instances" in warning and "at least 49" in warning
+    assert "No cell is certified stuck-free" in warning
+    assert not (one["verdict"] == "stuck_free").any()
+    window, _ = tables.design_window(one, [theta, mu])
+    assert (window["stuck_free"] == "none").all()
+    assert decisions.few_instances_warning(_hand_atlas(shares, families, [theta, mu], count=64), 0.05, 0.95) is None
+    assert "never lies below 0" in decisions.few_instances_warning(one, 0.0, 0.95)
+
+
+def test_verdict_map_draws_every_state_and_empty_cells(tmp_path):
+    theta = AtlasAxis("theta", math.radians(20), math.radians(70), 5)
+    mu = AtlasAxis("mu", 0.1, 0.3, 2)
+    shares = np.array([[0.0, 0.04], [0.5, 1.0], [0.0, 0.8], [0.01, 0.0], [0.02, np.nan]])
+    atlas = _hand_atlas(shares, np.full(shares.shape, "P_{5}", dtype=object), [theta, mu])
+    assert set(atlas["verdict"].dropna()) == {"stuck_free", "undetermined", "stuck_prone"}
+    path = atlas_figures.plot_verdict_map(atlas, [theta, mu], tmp_path / "verdict.png", threshold=0.05)
+    _blank_free(path)
+    image = plt.imread(path)[..., :3]
+    for verdict, color in atlas_figures.VERDICT_COLORS.items():
+        rgb = np.array(to_rgb(color))
+        assert (np.abs(image - rgb).max(axis=-1) < 0.02).mean() > 0.01, verdict  # each state fills cells
+    rows = atlas.assign(theta=np.repeat(theta.centres(), 2))
+    one = rows.groupby(np.repeat(np.arange(5), 2)).first()  # a 1-D atlas: the first mu cell of each theta
+    _blank_free(atlas_figures.plot_verdict_map(one.reset_index(drop=True), [theta], tmp_path / "profile.png",
+                                               threshold=0.05))

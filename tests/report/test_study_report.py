@@ -62,9 +62,15 @@ def test_report_command_on_a_study_folder_made_earlier(tmp_path):
     result = json.loads(done.stdout)
     assert Path(result["report"]) == folder / "report" / "index.html"
     assert result["notes"] == []  # a 2-D atlas needs no switching points
-    html = _check_page(folder, {"atlas_stuck_prone_fraction.png", "atlas_structures.png",
+    html = _check_page(folder, {"atlas_stuck_prone_fraction.png", "atlas_verdict.png", "atlas_structures.png",
                                 "regional_sensitivity.png", "structure_shares.png"})
-    assert "Design window" in html and "stuck-free wedge angle θ" in html
+    assert "Design window" in html and "certified stuck-free wedge angle θ" in html
+    # ~8 instances per cell: no cell can be certified stuck-free, and the page says so.
+    atlas = pd.read_parquet(folder / "atlas" / "atlas.parquet")
+    assert {"verdict", "stuck_prone_fraction_low", "stuck_prone_fraction_high", "mean_n_impacts_se"} <= set(atlas)
+    assert not (atlas["verdict"] == "stuck_free").any() and (atlas["verdict"] == "undetermined").any()
+    assert '<p class="warning">Too few instances per cell to certify a stuck-free region' in html
+    assert "<strong>Warning:</strong>" in html and "<h3>Undetermined cells</h3>" in html
     quiet = subprocess.run([sys.executable, "-m", "wedgemc.cli", "report", str(folder), "--quiet"], env=env,
                            capture_output=True, text=True, timeout=120)
     assert quiet.returncode == 0 and quiet.stdout == ""
@@ -75,7 +81,8 @@ def test_report_command_on_a_study_folder_made_earlier(tmp_path):
 
 def test_reduced_frequency_sweep_gets_a_bifurcation_diagram():
     folder = kit.sweep_study()
-    html = _check_page(folder, {"bifurcation.png", "atlas_stuck_prone_fraction.png", "atlas_structures.png"})
+    html = _check_page(folder, {"bifurcation.png", "atlas_stuck_prone_fraction.png", "atlas_verdict.png",
+                                "atlas_structures.png"})
     assert "Structure intervals along the sweep" in html
     switching = pd.read_parquet(folder / "switching")
     instances = pd.read_parquet(folder / "instances")

@@ -85,37 +85,47 @@ def mean_standard_error(total: np.ndarray, total_sq: np.ndarray, n: np.ndarray) 
     return np.where(n >= 2, se, np.nan)
 
 
-def instances_to_decide(share: float, threshold: float, confidence: float = DEFAULT_CONFIDENCE,
-                        limit: int = MAX_DECIDE_INSTANCES) -> int | None:
+def instances_to_decide(share: np.ndarray | float, threshold: float, confidence: float = DEFAULT_CONFIDENCE,
+                        limit: int = MAX_DECIDE_INSTANCES) -> np.ndarray | int | None:
     """Smallest number of instances at which the interval at ``share`` excludes ``threshold``.
 
     The share is held at its observed value (``k = share * n``, fractional): the answer
     is the cell size at which the same share would be decided stuck-free (interval
-    entirely below ``threshold``) or stuck-prone (entirely above). The search doubles
-    ``n`` then bisects, as the interval narrows monotonically with ``n`` at a fixed share.
+    entirely below ``threshold``) or stuck-prone (entirely above). The interval narrows
+    monotonically with ``n`` at a fixed share, so a bisection over ``1..limit`` finds it.
+
+    Parameters
+    ----------
+    share
+        Observed share(s); an array gives an array.
+    threshold, confidence
+        The verdict's threshold and the interval's level.
+    limit
+        Largest cell size considered.
 
     Returns
     -------
-    int or None
-        ``None`` when no ``n <= limit`` decides it ("cannot be decided"): the share equals
-        the threshold, or lies so close to it (or on a bound at 0 or 1 that equals the
-        threshold) that the interval never leaves it within ``limit`` instances.
+    int or None (scalar ``share``), or a float array with NaN (array ``share``)
+        ``None``/NaN when no ``n <= limit`` decides it ("cannot be decided"): the share
+        equals the threshold, or lies so close to it (or on a bound at 0 or 1 equal to
+        the threshold) that the interval never leaves it within ``limit`` instances.
     """
     confidence = check_confidence(confidence)
-    if not (math.isfinite(share) and math.isfinite(threshold)) or share == threshold:
-        return None
+    scalar = np.ndim(share) == 0
+    share = np.atleast_1d(np.asarray(share, dtype=float))
 
-    def decided(n: int) -> bool:
+    def decided(n: np.ndarray) -> np.ndarray:
         low, high = binomial_interval(share * n, n, confidence)
-        return bool(high < threshold) if share < threshold else bool(low > threshold)
+        return np.where(share < threshold, high < threshold, low > threshold) & (share != threshold)
 
-    if not decided(limit):
-        return None
-    hi = 1
-    while not decided(hi):
-        hi *= 2
-    lo = hi // 2  # not decided (or 0)
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        lo, hi = (lo, mid) if decided(mid) else (mid, hi)
-    return hi
+    lo = np.zeros(share.shape)  # not decided at lo (n = 0 decides nothing)
+    hi = np.full(share.shape, float(limit))
+    possible = decided(hi) & np.isfinite(share)
+    while np.any(hi - lo > 1):
+        mid = np.floor((lo + hi) / 2)
+        yes = decided(mid)
+        hi, lo = np.where(yes, mid, hi), np.where(yes, lo, mid)
+    result = np.where(possible, hi, np.nan)
+    if scalar:
+        return int(result[0]) if possible[0] else None
+    return result

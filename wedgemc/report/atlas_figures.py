@@ -7,9 +7,12 @@ per cell, C order with the first axis slowest) over its axes:
 * 2 axes: a map, first axis horizontal;
 * 3 axes: small multiples of maps, one panel per slice of the third axis.
 
-Maps of the stuck-prone share carry the stuck-free boundary (the ``[report]
-stuck_free_threshold`` contour: the wedge-angle design window), and, where the axes
-allow it, the self-locking limit ``tan(theta) = mu`` and the industry wedge angle 37.5 deg.
+Maps of the stuck-prone share outline the cells *certified* stuck-free (verdict
+``stuck_free``: the upper bound of the share's interval below ``[report]
+stuck_free_threshold``, :mod:`wedgemc.atlas.verdicts`) and hatch the undetermined ones;
+the verdict map colours every cell by its verdict (empty cells apart) and writes its
+counts where they are legible. Where the axes allow it, maps carry the self-locking limit
+``tan(theta) = mu`` and the industry wedge angle 37.5 deg.
 The dominant-structure map colours each cell by its most frequent family with the
 study's :class:`~wedgemc.report.style.FamilyColors`, so a family has one colour in every
 figure, and dots the cells where several attractors coexist.
@@ -24,16 +27,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from matplotlib import colormaps
-from matplotlib.collections import LineCollection
+from matplotlib.collections import LineCollection, PatchCollection
 from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.lines import Line2D
 from matplotlib.ticker import PercentFormatter
-from matplotlib.patches import Patch
+from matplotlib.patches import Patch, Rectangle
 
 from wedgemc.atlas.aggregate import AtlasAxis
+from wedgemc.atlas.verdicts import STUCK_FREE, STUCK_PRONE, UNDETERMINED, VERDICTS
 from wedgemc.report import style
 
-__all__ = ["plot_atlas_quantity", "plot_structure_map", "QUANTITIES", "INDUSTRY_THETA_DEG"]
+__all__ = ["plot_atlas_quantity", "plot_structure_map", "plot_verdict_map", "QUANTITIES", "INDUSTRY_THETA_DEG",
+           "VERDICT_COLORS"]
 
 #: The wedge angle of today's freight trucks (MODEL.md §8), marked on theta axes.
 INDUSTRY_THETA_DEG = 37.5
@@ -41,6 +46,15 @@ INDUSTRY_THETA_DEG = 37.5
 MAX_PANELS = 12
 #: Cells up to which map values are written into the cells.
 ANNOTATE_CELLS = 64
+
+#: Cells up to which the verdict map writes "stuck-prone / instances" (then only the count, then nothing).
+COUNT_PAIR_CELLS = 120
+COUNT_CELLS = 400
+
+#: Verdict colours (colour-blind safe: blue, grey, red) and labels; empty cells use EMPTY_CELL_COLOR.
+VERDICT_COLORS = {STUCK_FREE: "#2C7BB6", UNDETERMINED: "#A9A9A9", STUCK_PRONE: "#D7301F"}
+#: Hatch of undetermined cells on the share map.
+UNDETERMINED_HATCH = "////"
 
 #: Style of the stuck-free boundary and of the reference lines.
 BOUNDARY_STYLE = {"color": "#1F4E9A", "linewidth": 2.0}
@@ -156,8 +170,8 @@ def _reference_lines(ax, x: AtlasAxis, y: AtlasAxis | None, fixed: dict[str, flo
 
 
 def plot_atlas_quantity(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], quantity: str, path: str | Path, *,
-                        units: str = "SI", threshold: float | None = None, context: str = "",
-                        fixed: dict[str, float] | None = None) -> Path:
+                        units: str = "SI", threshold: float | None = None, confidence: float = 0.95,
+                        context: str = "", fixed: dict[str, float] | None = None) -> Path:
     """A share of the atlas cells (stuck-prone share, mean stuck fraction) over 1-3 axes.
 
     Parameters
@@ -170,8 +184,10 @@ def plot_atlas_quantity(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], quantity
         PNG to write.
     units
         ``"SI"`` or ``"dimensionless"`` (axis labels).
-    threshold
-        Stuck-prone share of the stuck-free boundary, drawn as a contour (maps only).
+    threshold, confidence
+        ``[report] stuck_free_threshold`` and ``[atlas] confidence`` of the verdicts: the
+        stuck-prone share map outlines the certified stuck-free cells and hatches the
+        undetermined ones (a profile draws the intervals and the threshold).
     context
         A line under the title (study name, fixed parameters).
     fixed
@@ -185,17 +201,44 @@ def plot_atlas_quantity(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], quantity
     fixed = dict(fixed or {})
     cmap = colormaps[cmap_name].with_extremes(bad=style.EMPTY_CELL_COLOR)
     values = _grid(atlas, axes, quantity)
+    verdicts = None
+    if quantity == "stuck_prone_fraction" and threshold is not None and "verdict" in atlas:
+        verdicts = _verdict_grid(atlas, axes)
     # A share of instances spans 0..1 in every study (maps compare); a mean stuck fraction
     # rarely passes 0.3, so its scale ends at the data (rounded up to a tenth).
     top = 1.0 if quantity == "stuck_prone_fraction" else _round_up(values)
+    levels = _levels_text(threshold, confidence)
     if len(axes) == 1:
-        fig = _profile_figure(values, axes[0], label, cmap, units, threshold, fixed, top,
-                              quantity == "stuck_prone_fraction")
+        bounds = None
+        if verdicts is not None:
+            bounds = (_grid(atlas, axes, f"{quantity}_low"), _grid(atlas, axes, f"{quantity}_high"))
+        fig = _profile_figure(values, axes[0], label, cmap, units, threshold, fixed, top, verdicts, bounds, levels)
     else:
-        fig = _map_figure(values, axes, label, cmap, units, threshold, fixed, quantity == "stuck_prone_fraction",
-                          top)
+        empty = _grid(atlas, axes, "count") == 0
+        fig = _map_figure(values, axes, label, cmap, units, threshold, fixed, verdicts, top, empty, levels)
     fig.suptitle(title + (f"\n{context}" if context else ""), fontsize=style.FONT_TITLE)
     return style.save_figure(fig, path)
+
+
+def _levels_text(threshold: float | None, confidence: float) -> dict[str, str]:
+    """Legend labels of the verdicts at a threshold and confidence."""
+    if threshold is None:
+        return {}
+    conf, thr = f"{confidence:.0%}", f"{threshold:.0%}"
+    return {STUCK_FREE: f"certified stuck-free ({conf} interval below {thr})",
+            UNDETERMINED: f"undetermined ({conf} interval contains {thr})",
+            STUCK_PRONE: f"stuck-prone ({conf} interval above {thr})"}
+
+
+def _verdict_grid(atlas: pd.DataFrame, axes: Sequence[AtlasAxis]) -> np.ndarray:
+    """The ``verdict`` column on the grid (``None`` for empty cells)."""
+    values = atlas["verdict"].to_numpy(dtype=object)
+    values = np.where(atlas["count"].to_numpy() > 0, values, None)
+    return values.reshape(tuple(a.bins for a in axes))
+
+
+def _empty_patch() -> Patch:
+    return Patch(facecolor=style.EMPTY_CELL_COLOR, edgecolor="#BBBBBB", label="no instances")
 
 
 def _round_up(values: np.ndarray) -> float:
@@ -204,19 +247,36 @@ def _round_up(values: np.ndarray) -> float:
 
 
 def _profile_figure(values: np.ndarray, axis: AtlasAxis, label: str, cmap, units: str,
-                    threshold: float | None, fixed: dict[str, float], top: float, boundary: bool):
+                    threshold: float | None, fixed: dict[str, float], top: float, verdicts: np.ndarray | None,
+                    bounds: tuple[np.ndarray, np.ndarray] | None, levels: dict[str, str]):
     fig = style.new_figure(8.6, 4.2)
     ax = fig.subplots()
     style.style_axes(ax)
     edges, centres = _edges(axis), _centres(axis)
     finite = np.isfinite(values)
-    ax.bar(centres[finite], values[finite], width=np.diff(edges)[finite], color=cmap(values[finite] / top),
-           edgecolor="white", linewidth=0.4, align="center", zorder=3)
+    undetermined = np.zeros_like(finite) if verdicts is None else (verdicts == UNDETERMINED)
+    for hatched in (False, True):
+        chosen = finite & (undetermined == hatched)
+        ax.bar(centres[chosen], values[chosen], width=np.diff(edges)[chosen], color=cmap(values[chosen] / top),
+               edgecolor="#777777" if hatched else "white", linewidth=0.4, align="center", zorder=3,
+               hatch=UNDETERMINED_HATCH if hatched else None)
     handles = _reference_lines(ax, axis, None, fixed)
-    if threshold is not None and boundary:
+    if bounds is not None:
+        low, high = bounds
+        ax.errorbar(centres[finite], values[finite], yerr=[values[finite] - low[finite], high[finite] - values[finite]],
+                    fmt="none", ecolor="#333333", elinewidth=0.9, capsize=2, zorder=4)
+        handles.append(Line2D([], [], color="#333333", linewidth=0.9, marker="|", label="interval of the share"))
+    if threshold is not None and verdicts is not None:
         ax.axhline(threshold, **BOUNDARY_STYLE, linestyle="--", zorder=5)
         handles.append(Line2D([], [], **BOUNDARY_STYLE, linestyle="--",
                               label=f"stuck-free threshold {threshold:.0%}"))
+        if undetermined.any():
+            handles.append(Patch(facecolor="white", edgecolor="#777777", hatch=UNDETERMINED_HATCH,
+                                 label=levels[UNDETERMINED]))
+    if (~finite).any():
+        ax.bar(centres[~finite], np.full((~finite).sum(), top * 1.02), width=np.diff(edges)[~finite],
+               color=style.EMPTY_CELL_COLOR, zorder=1)
+        handles.append(_empty_patch())
     _set_axis(ax, axis, "x", units)
     ax.set_ylim(0, top * 1.02)
     ax.yaxis.set_major_formatter(PercentFormatter(1.0))
@@ -227,52 +287,61 @@ def _profile_figure(values: np.ndarray, axis: AtlasAxis, label: str, cmap, units
 
 
 def _map_figure(values: np.ndarray, axes: Sequence[AtlasAxis], label: str, cmap, units: str,
-                threshold: float | None, fixed: dict[str, float], boundary: bool, top: float):
+                threshold: float | None, fixed: dict[str, float], verdicts: np.ndarray | None, top: float,
+                empty: np.ndarray, levels: dict[str, str]):
     x, y = axes[0], axes[1]
     panels = [None] if len(axes) == 2 else _slices(axes[2])
     rows, cols = _layout(len(panels))
     width = 7.4 if len(panels) == 1 else 3.3 * cols + 1.2
-    fig = style.new_figure(width, 5.6 if len(panels) == 1 else 2.9 * rows + 1.3)
+    fig = style.new_figure(width, 5.9 if len(panels) == 1 else 2.9 * rows + 1.5)
     grid = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)).ravel()
     mesh, handles = None, []
+
+    def add(handle) -> None:
+        if handle.get_label() not in [h.get_label() for h in handles]:
+            handles.append(handle)
+
     for ax, k in zip(grid, panels):
         style.style_axes(ax)
         ax.grid(False)
         z = values if k is None else values[:, :, k]
         mesh = ax.pcolormesh(_edges(x), _edges(y), z.T, cmap=cmap, vmin=0.0, vmax=top, shading="flat",
                              zorder=1)
-        if boundary and threshold is not None:
-            drawn = _stuck_free_outline(ax, x, y, z, threshold)
-            if drawn and not any(h.get_label().startswith("stuck-free") for h in handles):
-                handles.append(Line2D([], [], **BOUNDARY_STYLE,
-                                      label=f"stuck-free region (share < {threshold:.0%})"))
+        if verdicts is not None:
+            v = verdicts if k is None else verdicts[:, :, k]
+            if _outline(ax, x, y, v == STUCK_FREE):
+                add(Line2D([], [], **BOUNDARY_STYLE, label=levels[STUCK_FREE]))
+            if _hatch(ax, x, y, v == UNDETERMINED):
+                add(Patch(facecolor="white", edgecolor="#555555", hatch=UNDETERMINED_HATCH,
+                          label=levels[UNDETERMINED]))
         for h in _reference_lines(ax, x, y, fixed):
-            if h.get_label() not in [g.get_label() for g in handles]:
-                handles.append(h)
+            add(h)
         if z.size <= ANNOTATE_CELLS and len(panels) == 1:
             _annotate(ax, x, y, z, top)
         _set_axis(ax, x, "x", units)
         _set_axis(ax, y, "y", units)
         if k is not None:
             ax.set_title(_panel_title(axes[2], k, units), fontsize=style.FONT_TICK)
+    if empty.any():
+        add(_empty_patch())
     _finish_panels(grid, len(panels), rows, cols)
     bar = fig.colorbar(mesh, ax=list(grid[:len(panels)]), label=label, shrink=0.9 if len(panels) == 1 else 0.6)
     bar.ax.yaxis.set_major_formatter(PercentFormatter(1.0))
     if handles:
-        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=style.FONT_LEGEND,
-                   frameon=False)
+        fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 2),
+                   fontsize=style.FONT_LEGEND, frameon=False)
     return fig
 
 
-def _stuck_free_outline(ax, x: AtlasAxis, y: AtlasAxis, z: np.ndarray, threshold: float) -> bool:
-    """Outline the stuck-free cells along cell edges (exact, unlike an interpolated contour)."""
-    free = np.isfinite(z) & (z < threshold)
-    if not free.any():
+def _outline(ax, x: AtlasAxis, y: AtlasAxis, mask: np.ndarray) -> bool:
+    """Outline the cells of ``mask`` along cell edges (exact, unlike an interpolated contour)."""
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
         return False
     xe, ye = _edges(x), _edges(y)
-    padded = np.pad(free, 1, constant_values=False)
+    padded = np.pad(mask, 1, constant_values=False)
     segments = []
-    # An edge is on the outline where a stuck-free cell meets a cell that is not (or the border).
+    # An edge is on the outline where a cell of the mask meets one that is not (or the border).
     for i, j in zip(*np.nonzero(padded[1:, 1:-1] != padded[:-1, 1:-1])):
         segments.append([(xe[i], ye[j]), (xe[i], ye[j + 1])])
     for i, j in zip(*np.nonzero(padded[1:-1, 1:] != padded[1:-1, :-1])):
@@ -283,6 +352,18 @@ def _stuck_free_outline(ax, x: AtlasAxis, y: AtlasAxis, z: np.ndarray, threshold
     return True
 
 
+def _hatch(ax, x: AtlasAxis, y: AtlasAxis, mask: np.ndarray) -> bool:
+    """Hatch the cells of ``mask`` (undetermined cells on a share map)."""
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
+        return False
+    xe, ye = _edges(x), _edges(y)
+    cells = [Rectangle((xe[i], ye[j]), xe[i + 1] - xe[i], ye[j + 1] - ye[j]) for i, j in zip(*np.nonzero(mask))]
+    ax.add_collection(PatchCollection(cells, facecolor="none", edgecolor="#555555", hatch=UNDETERMINED_HATCH,
+                                      linewidth=0.0, zorder=4))
+    return True
+
+
 def _annotate(ax, x: AtlasAxis, y: AtlasAxis, z: np.ndarray, top: float) -> None:
     for i, xc in enumerate(_centres(x)):
         for j, yc in enumerate(_centres(y)):
@@ -290,6 +371,132 @@ def _annotate(ax, x: AtlasAxis, y: AtlasAxis, z: np.ndarray, top: float) -> None
             if np.isfinite(v):
                 ax.text(xc, yc, f"{v:.0%}", ha="center", va="center", fontsize=7,
                         color="white" if v > 0.6 * top else "#222222", zorder=7)
+
+
+# --- verdicts --------------------------------------------------------------------------------
+
+
+def plot_verdict_map(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], path: str | Path, *, threshold: float,
+                     confidence: float = 0.95, units: str = "SI", context: str = "",
+                     fixed: dict[str, float] | None = None) -> Path:
+    """The verdict of every cell: certified stuck-free, undetermined, stuck-prone, or empty.
+
+    Maps (2-3 axes) colour each cell by its ``verdict`` (:data:`VERDICT_COLORS`; empty
+    cells in the background colour) and write its counts — ``stuck-prone/instances`` up
+    to :data:`COUNT_PAIR_CELLS` cells, the instances up to :data:`COUNT_CELLS` —; a profile
+    (1 axis) draws each cell's stuck-prone share with its interval, coloured by verdict,
+    against the threshold, with the instances per cell above. The legend has an entry
+    for each state and counts its cells.
+
+    Parameters
+    ----------
+    atlas, axes
+        The atlas table (with ``verdict`` and the ``stuck_prone_fraction`` interval) and its axes.
+    path
+        PNG to write.
+    threshold, confidence
+        The levels the verdicts were computed at (for the labels).
+    units, context, fixed
+        As for :func:`plot_atlas_quantity`.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    fixed = dict(fixed or {})
+    verdicts = _verdict_grid(atlas, axes)
+    count = _grid(atlas, axes, "count")
+    stuck = np.rint(_grid(atlas, axes, "stuck_prone_fraction") * np.nan_to_num(count))
+    levels = _levels_text(threshold, confidence)
+    n_cells = {v: int((verdicts == v).sum()) for v in VERDICTS}
+    n_empty = int(sum(1 for v in verdicts.ravel() if v is None))
+    handles = [Patch(facecolor=VERDICT_COLORS[v], edgecolor="none", label=f"{levels[v]}: {n_cells[v]} cells")
+               for v in VERDICTS]
+    handles.append(Patch(facecolor=style.EMPTY_CELL_COLOR, edgecolor="#BBBBBB", label=f"no instances: {n_empty} cells"))
+    if len(axes) == 1:
+        fig = _verdict_profile(atlas, axes[0], verdicts, count, threshold, units, fixed, handles)
+    else:
+        fig = _verdict_maps(axes, verdicts, count, stuck, units, fixed, handles)
+    fig.suptitle(f"Verdict per cell at {confidence:.0%} confidence: is the stuck-prone share below "
+                 f"{threshold:.0%}?" + (f"\n{context}" if context else ""), fontsize=style.FONT_TITLE)
+    return style.save_figure(fig, path)
+
+
+def _verdict_profile(atlas: pd.DataFrame, axis: AtlasAxis, verdicts: np.ndarray, count: np.ndarray,
+                     threshold: float, units: str, fixed: dict[str, float], handles: list):
+    fig = style.new_figure(8.6, 4.4)
+    ax = fig.subplots()
+    style.style_axes(ax)
+    edges, centres = _edges(axis), _centres(axis)
+    share = _grid(atlas, [axis], "stuck_prone_fraction")
+    low, high = _grid(atlas, [axis], "stuck_prone_fraction_low"), _grid(atlas, [axis], "stuck_prone_fraction_high")
+    empty = np.array([v is None for v in verdicts])
+    if empty.any():
+        ax.bar(centres[empty], np.ones(empty.sum()) * 1.05, width=np.diff(edges)[empty],
+               color=style.EMPTY_CELL_COLOR, zorder=1)
+    for verdict in VERDICTS:
+        chosen = verdicts == verdict
+        if chosen.any():
+            ax.errorbar(centres[chosen], share[chosen], yerr=[share[chosen] - low[chosen], high[chosen] - share[chosen]],
+                        fmt="o", color=VERDICT_COLORS[verdict], markersize=4, elinewidth=1.6, capsize=2, zorder=4)
+    ax.axhline(threshold, **BOUNDARY_STYLE, linestyle="--", zorder=3)
+    handles = [*handles, Line2D([], [], **BOUNDARY_STYLE, linestyle="--", label=f"threshold {threshold:.0%}")]
+    if axis.bins <= 40:
+        for xc, n, v in zip(centres, count, verdicts):
+            if v is not None:
+                ax.text(xc, 1.01, f"{int(n)}", ha="center", va="bottom", fontsize=6.5, color="#444444",
+                        transform=ax.get_xaxis_transform(), clip_on=False)
+    _reference_lines(ax, axis, None, fixed)
+    _set_axis(ax, axis, "x", units)
+    ax.set_ylim(0, 1.0)
+    ax.yaxis.set_major_formatter(PercentFormatter(1.0))
+    ax.set_ylabel("stuck-prone share and its interval", fontsize=style.FONT_LABEL)
+    fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=style.FONT_LEGEND, frameon=False)
+    return fig
+
+
+def _verdict_maps(axes: Sequence[AtlasAxis], verdicts: np.ndarray, count: np.ndarray, stuck: np.ndarray,
+                  units: str, fixed: dict[str, float], handles: list):
+    x, y = axes[0], axes[1]
+    panels = [None] if len(axes) == 2 else _slices(axes[2])
+    rows, cols = _layout(len(panels))
+    fig = style.new_figure(7.6 if len(panels) == 1 else 3.3 * cols + 0.6,
+                           6.6 if len(panels) == 1 else 2.9 * rows + 2.0)
+    grid = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)).ravel()
+    code = {v: i for i, v in enumerate(VERDICTS)}
+    codes = np.vectorize(lambda v: code.get(v, np.nan), otypes=[float])(verdicts)
+    cmap = ListedColormap([VERDICT_COLORS[v] for v in VERDICTS]).with_extremes(bad=style.EMPTY_CELL_COLOR)
+    norm = BoundaryNorm(np.arange(len(VERDICTS) + 1) - 0.5, len(VERDICTS))
+    cells = codes[..., 0].size if len(axes) == 3 else codes.size
+    for ax, k in zip(grid, panels):
+        style.style_axes(ax)
+        ax.grid(False)
+        c = codes if k is None else codes[:, :, k]
+        ax.pcolormesh(_edges(x), _edges(y), np.ma.masked_invalid(c.T), cmap=cmap, norm=norm, shading="flat",
+                      edgecolors="white", linewidth=0.3 if c.size <= 900 else 0.0, zorder=1)
+        if len(panels) == 1 and cells <= COUNT_CELLS:
+            n = count if k is None else count[:, :, k]
+            kk = stuck if k is None else stuck[:, :, k]
+            size = 7 if cells <= 64 else (6 if cells <= COUNT_PAIR_CELLS else 5.5)
+            for i, xc in enumerate(_centres(x)):
+                for j, yc in enumerate(_centres(y)):
+                    if np.isfinite(c[i, j]):
+                        text = f"{int(kk[i, j])}/{int(n[i, j])}" if cells <= COUNT_PAIR_CELLS else f"{int(n[i, j])}"
+                        color = style.text_color_on(VERDICT_COLORS[VERDICTS[int(c[i, j])]])
+                        ax.text(xc, yc, text, ha="center", va="center", fontsize=size, color=color, zorder=7)
+        for h in _reference_lines(ax, x, y, fixed):
+            if h.get_label() not in [g.get_label() for g in handles]:
+                handles.append(h)
+        _set_axis(ax, x, "x", units)
+        _set_axis(ax, y, "y", units)
+        if k is not None:
+            ax.set_title(_panel_title(axes[2], k, units), fontsize=style.FONT_TICK)
+    _finish_panels(grid, len(panels), rows, cols)
+    note = ("cells: stuck-prone / instances" if cells <= COUNT_PAIR_CELLS else "cells: instances") \
+        if len(panels) == 1 and cells <= COUNT_CELLS else None
+    fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=style.FONT_LEGEND, frameon=False,
+               title=note, title_fontsize=style.FONT_LEGEND)
+    return fig
 
 
 # --- dominant structure ----------------------------------------------------------------------

@@ -21,7 +21,7 @@ from pathlib import Path
 import pandas as pd
 
 from wedgemc.atlas.shards import atomic_write_text
-from wedgemc.report import atlas_figures, sensitivity_figures, sweep_figures, tables
+from wedgemc.report import atlas_figures, decisions, sensitivity_figures, sweep_figures, tables
 from wedgemc.report import style
 from wedgemc.report.data import StudyData, load_study
 from wedgemc.report.html import Figure, Section, render_page, structure_html, table_html
@@ -84,15 +84,33 @@ def build_report(folder: str | Path, config: StudyConfig | None = None) -> Repor
         section.figures.append(Figure(path.name, caption))
 
     if data.atlas is not None:
+        warning = decisions.few_instances_warning(data.atlas, data.threshold, data.confidence)
+        if warning:
+            atlas_s.warnings.append(warning)
+            window_s.warnings.append(warning)
         atlas_s.paragraphs.append(f"Atlas: {data.atlas_source}; {len(data.atlas)} cells over "
-                                  + ", ".join(style.parameter_plain(a.name) for a in data.axes) + ".")
+                                  + ", ".join(style.parameter_plain(a.name) for a in data.axes) + ". "
+                                  + _verdict_rule(data))
+        levels = f"{data.confidence:.0%} interval"
+        share_caption = ("Share of the instances in each cell whose attractor has a STUCK phase. "
+                         + (f"Bars show the {levels} of each share; hatched bars are undetermined (the interval "
+                            f"contains {data.threshold:.0%})." if len(data.axes) == 1 else
+                            f"The blue line bounds the cells certified stuck-free (the upper bound of the {levels} "
+                            f"below {data.threshold:.0%}); hatched cells are undetermined (the interval contains "
+                            f"{data.threshold:.0%}); light grey cells have no instances."))
+        add(atlas_s, atlas_figures.plot_verdict_map(
+            data.atlas, data.axes, out / "atlas_verdict.png", threshold=data.threshold, confidence=data.confidence,
+            units=data.units, context=context, fixed=fixed),
+            f"Verdict per cell: certified stuck-free, undetermined or stuck-prone at {data.confidence:.0%} "
+            f"confidence against the threshold {data.threshold:.0%}; "
+            + ("each point is the stuck-prone share with its interval, the number above it the cell's instances."
+               if len(data.axes) == 1 else "cells give their stuck-prone instances and instances where legible."))
         for quantity, caption in (
-                ("stuck_prone_fraction", "Share of the instances in each cell whose attractor has a STUCK phase. "
-                 f"The blue line bounds the cells below {data.threshold:.0%} (stuck-free)."),
+                ("stuck_prone_fraction", share_caption),
                 ("mean_stuck_fraction", "Mean share of the forcing period spent STUCK.")):
             add(atlas_s, atlas_figures.plot_atlas_quantity(
                 data.atlas, data.axes, quantity, out / f"atlas_{quantity}.png", units=data.units,
-                threshold=data.threshold, context=context, fixed=fixed), caption)
+                threshold=data.threshold, confidence=data.confidence, context=context, fixed=fixed), caption)
         add(atlas_s, atlas_figures.plot_structure_map(data.atlas, data.axes, data.colors,
                                                       out / "atlas_structures.png", units=data.units,
                                                       context=context, fixed=fixed, instances=data.instances),
@@ -191,19 +209,49 @@ def _tables(data: StudyData, shares: pd.DataFrame, table_s: Section, window_s: S
                               + (f"; {left_out} smaller regions not listed" if left_out else "") + ".</p>"
                               + table_html(regions, headers, structure_columns=("family",),
                                            percent_columns=("share",), stuck_column="stuck_prone"))
-    window, axis = tables.design_window(data.atlas, data.axes, data.threshold, data.units)
+    window, axis = tables.design_window(data.atlas, data.axes, data.units)
     if axis is None:
         window_s.paragraphs.append("The design window is read along the wedge angle θ, which is not an atlas "
                                    "axis of this study.")
+    else:
+        window_s.paragraphs.append(
+            f"Ranges of {style.parameter_plain(axis)} certified stuck-free (the upper bound of the "
+            f"{data.confidence:.0%} interval of the stuck-prone share below {data.threshold:.0%}, [report] "
+            "stuck_free_threshold) and ranges still undetermined (the interval contains the threshold), for every "
+            "cell of the other atlas axes.")
+        headers = {**{f"range_{a.name}": style.parameter_plain(a.name) for a in data.axes if a.name != axis},
+                   "stuck_free": f"certified stuck-free {style.parameter_plain(axis)}",
+                   "undetermined": f"undetermined {style.parameter_plain(axis)}",
+                   "widest": f"widest certified range ({style.parameter_unit(axis, data.units)})",
+                   "covered": "certified share of the axis", "industry_angle": "verdict at 37.5°"}
+        window_s.blocks.append(table_html(window, headers, percent_columns=("covered",)))
+    _undetermined(data, window_s)
+
+
+def _verdict_rule(data: StudyData) -> str:
+    return (f"Each cell's verdict compares the {data.confidence:.0%} Jeffreys interval of its stuck-prone share with "
+            f"{data.threshold:.0%}: certified stuck-free when the interval lies below it, stuck-prone when above, "
+            "undetermined otherwise.")
+
+
+def _undetermined(data: StudyData, section: Section) -> None:
+    """How many more instances would decide each undetermined cell (the cheapest first)."""
+    cells = decisions.undetermined_cells(data.atlas, data.axes, data.threshold, data.confidence, data.units)
+    section.paragraphs.append(decisions.undetermined_summary(cells, data.confidence, data.threshold))
+    if not len(cells):
         return
-    window_s.paragraphs.append(
-        f"Ranges of {style.parameter_plain(axis)} whose stuck-prone share is below "
-        f"{data.threshold:.0%} ([report] stuck_free_threshold), for every cell of the other atlas axes.")
-    headers = {**{f"range_{a.name}": style.parameter_plain(a.name) for a in data.axes if a.name != axis},
-               "stuck_free": f"stuck-free {style.parameter_plain(axis)}",
-               "widest": f"widest range ({style.parameter_unit(axis, data.units)})", "covered": "share of the axis",
-               "industry_angle_free": "37.5° stuck-free"}
-    window_s.blocks.append(table_html(window, headers, percent_columns=("covered",)))
+    shown = cells.head(decisions.MAX_UNDETERMINED_ROWS).copy()
+    for column in ("needed", "more"):
+        shown[column] = [f"{int(v):,}" if pd.notna(v) else "cannot be decided" for v in shown[column]]
+    headers = {**{f"range_{a.name}": style.parameter_plain(a.name) for a in data.axes},
+               "instances": "instances", "stuck_prone": "stuck-prone", "share": "share",
+               "low": "interval low", "high": "interval high", "needed": "instances that decide it",
+               "more": "more instances"}
+    left_out = len(cells) - len(shown)
+    section.blocks.append("<h3>Undetermined cells</h3><p class=\"note\">Instances per cell at which the observed "
+                          "share's interval would exclude the threshold"
+                          + (f"; the {len(shown)} cheapest to decide of {len(cells)} are listed" if left_out else "")
+                          + ".</p>" + table_html(shown, headers, percent_columns=("share", "low", "high")))
 
 
 # --- text ------------------------------------------------------------------------------------
@@ -277,15 +325,23 @@ def _findings(data: StudyData, shares: pd.DataFrame) -> list[str]:
             name = esc(style.parameter_plain(best["parameter"]))
             out.append(f"{esc(output)}: {name} has the largest total Sobol' index (ST = {best['ST']:.2f}).")
     if data.atlas is not None:
-        window, axis = tables.design_window(data.atlas, data.axes, data.threshold, data.units)
+        warning = decisions.few_instances_warning(data.atlas, data.threshold, data.confidence)
+        if warning:
+            out.insert(0, f"<strong>Warning:</strong> {esc(warning)}")
+        verdicts = data.atlas.loc[data.atlas["count"] > 0, "verdict"].value_counts()
+        out.append(f"Atlas verdicts at {data.confidence:.0%} confidence against {data.threshold:.0%}: "
+                   f"{verdicts.get('stuck_free', 0)} cells certified stuck-free, "
+                   f"{verdicts.get('undetermined', 0)} undetermined, {verdicts.get('stuck_prone', 0)} stuck-prone.")
+        window, axis = tables.design_window(data.atlas, data.axes, data.units)
         name = esc(style.parameter_plain(axis)) if axis is not None else ""
+        rule = f"{data.confidence:.0%} interval of the stuck-prone share below {data.threshold:.0%}"
         if axis is not None and len(window) == 1:
-            out.append(f"Stuck-free {name} (stuck-prone share below {data.threshold:.0%}): "
-                       f"{esc(window['stuck_free'].iloc[0])}.")
+            out.append(f"Certified stuck-free {name} ({rule}): {esc(window['stuck_free'].iloc[0])}; undetermined: "
+                       f"{esc(window['undetermined'].iloc[0])}.")
         elif axis is not None and len(window):
             free = (window["stuck_free"] != "none").mean()
-            out.append(f"{free:.0%} of the cells of the other axes have a stuck-free {name} range "
-                       f"(stuck-prone share below {data.threshold:.0%}; see the design window).")
+            out.append(f"{free:.0%} of the cells of the other axes have a certified stuck-free {name} range "
+                       f"({rule}; see the design window).")
     return out
 
 

@@ -19,13 +19,13 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from wedgemc.atlas.aggregate import (
-    ATLAS_DIR, ATLAS_FILE, ATLAS_METADATA_KEY, AtlasAxis, aggregate_atlas, atlas_axes,
+    ATLAS_DIR, ATLAS_FILE, ATLAS_METADATA_KEY, AtlasAxis, aggregate_atlas, atlas_axes, atlas_levels,
 )
 from wedgemc.atlas.shards import read_instances
 from wedgemc.errors import ConfigError
 from wedgemc.report.style import FamilyColors
 from wedgemc.study.config import StudyConfig, parse_config
-from wedgemc.study.config_sections import AtlasSection, ReportSection
+from wedgemc.study.config_sections import AtlasSection
 from wedgemc.study.manifest import MANIFEST_NAME
 
 #: Atlas bins per axis of a report atlas (a study without ``[atlas]``): at most
@@ -55,8 +55,9 @@ class StudyData:
         Structure-family colours, shared by every figure of the report.
     units
         ``"SI"`` (field preset) or ``"dimensionless"`` (generic).
-    threshold
-        ``[report] stuck_free_threshold`` (default when the study has no ``[report]``).
+    threshold, confidence
+        ``[report] stuck_free_threshold`` and ``[atlas] confidence`` (defaults when the
+        study has no such table): the levels of the atlas verdicts.
     """
 
     folder: Path
@@ -71,6 +72,7 @@ class StudyData:
     colors: FamilyColors
     units: str
     threshold: float
+    confidence: float
 
     @property
     def shard_paths(self) -> list[Path]:
@@ -133,20 +135,24 @@ def load_study(folder: str | Path, config: StudyConfig | None = None) -> StudyDa
         write_sensitivity(config, folder, paths, complete=complete)
         indices, regional = read_sensitivity(folder)
     counts = instances["structure_family"].astype(str).value_counts()
-    report = config.report or ReportSection()
+    confidence, threshold = atlas_levels(config)
     units = "SI" if config.model_table.get("preset", "generic") == "field" else "dimensionless"
     return StudyData(folder=folder, manifest=manifest, config=config, instances=instances, atlas=atlas,
                      axes=axes, atlas_source=source, indices=indices, regional=regional,
-                     colors=FamilyColors(counts), units=units, threshold=report.stuck_free_threshold)
+                     colors=FamilyColors(counts), units=units, threshold=threshold, confidence=confidence)
 
 
 def _atlas(config: StudyConfig, folder: Path, paths: list[Path],
            instances: pd.DataFrame) -> tuple[pd.DataFrame | None, list[AtlasAxis], str]:
     path = folder / ATLAS_DIR / ATLAS_FILE
+    confidence, threshold = atlas_levels(config)
     if config.atlas is not None and path.is_file():
         table = pq.read_table(path)
         meta = json.loads((table.schema.metadata or {})[ATLAS_METADATA_KEY])
-        return table.to_pandas(), [AtlasAxis(**a) for a in meta["axes"]], f"{ATLAS_DIR}/{ATLAS_FILE}"
+        # An atlas written before verdicts existed, or at other levels, is aggregated again.
+        if "verdict" in table.schema.names and (meta.get("confidence"), meta.get("threshold")) == (confidence,
+                                                                                                   threshold):
+            return table.to_pandas(), [AtlasAxis(**a) for a in meta["axes"]], f"{ATLAS_DIR}/{ATLAS_FILE}"
     if config.atlas is None:
         names = _default_axes(config, instances)
         if not names:
@@ -154,10 +160,12 @@ def _atlas(config: StudyConfig, folder: Path, paths: list[Path],
         bins = [_default_bins(config, instances, name, len(names)) for name in names]
         config = replace(config, atlas=AtlasSection(axes=tuple(names), bins=tuple(bins)))
         source = f"aggregated for the report over {', '.join(names)} (the study has no [atlas])"
+    elif path.is_file():
+        source = "aggregated for the report (atlas/atlas.parquet has no verdicts at these levels)"
     else:
         source = "aggregated for the report (atlas/atlas.parquet is missing)"
     axes = atlas_axes(config, paths)
-    return aggregate_atlas(paths, axes), axes, source
+    return aggregate_atlas(paths, axes, confidence=confidence, threshold=threshold), axes, source
 
 
 def _default_axes(config: StudyConfig, instances: pd.DataFrame) -> list[str]:

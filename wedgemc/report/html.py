@@ -41,7 +41,8 @@ th,td{border:1px solid #ddd;padding:4px 10px;text-align:left;vertical-align:top}
 th{background:#eef1f4}td.n{text-align:right;font-variant-numeric:tabular-nums}
 tr.stuck td:first-child{border-left:4px solid #c0392b}
 pre{background:#fff;border:1px solid #ddd;padding:10px;overflow-x:auto;font-size:13px}
-.note{color:#555;font-size:14px}details summary{cursor:pointer;font-weight:600}
+.note{color:#555;font-size:14px}
+.warning{background:#fff4e5;border-left:4px solid #e67e22;padding:8px 12px;font-size:15px}details summary{cursor:pointer;font-weight:600}
 """
 
 
@@ -56,13 +57,14 @@ class Figure:
 
 @dataclass
 class Section:
-    """A titled part of the page: paragraphs (plain text), raw HTML blocks and figures."""
+    """A titled part of the page: warnings and paragraphs (plain text), raw HTML blocks and figures."""
 
     title: str
     paragraphs: list[str] = field(default_factory=list)
     blocks: list[str] = field(default_factory=list)
     figures: list[Figure] = field(default_factory=list)
     anchor: str = ""
+    warnings: list[str] = field(default_factory=list)
 
 
 def structure_html(text: object) -> str:
@@ -155,6 +157,7 @@ def render_page(title: str, subtitle: str, cards: Sequence[tuple[str, str]], fin
                + "</p></nav>")
     for anchor, section in zip(anchors, sections):
         out.append(f'<section id="{anchor}"><h2>{esc(section.title)}</h2>')
+        out.extend(f'<p class="warning">{esc(w)}</p>' for w in section.warnings)
         out.extend(f"<p>{esc(p)}</p>" for p in section.paragraphs)
         for fig in section.figures:
             out.append(f'<figure><img src="{esc(fig.file)}" alt="{esc(fig.alt or fig.caption)}">'

@@ -4,9 +4,10 @@
 * :func:`status_table`: instances per status;
 * :func:`structure_regions`: the connected regions of the atlas where each family
   dominates (intervals on a 1-D atlas), with their extent along every axis;
-* :func:`design_window`: for every cell of the non-theta axes, the theta ranges whose
-  stuck-prone share is below ``[report] stuck_free_threshold`` — the wedge-angle design
-  window (on an atlas without theta, the ranges of its only axis).
+* :func:`design_window`: for every cell of the non-theta axes, the theta ranges certified
+  stuck-free (verdict ``stuck_free``: the upper bound of the stuck-prone share's interval
+  below ``[report] stuck_free_threshold``) and those undetermined — the wedge-angle
+  design window (on an atlas without theta, the ranges of its only axis).
 
 Axis values in the tables are display values (theta in degrees), like the figures.
 """
@@ -23,6 +24,7 @@ from matplotlib.ticker import PercentFormatter
 from scipy import ndimage
 
 from wedgemc.atlas.aggregate import AtlasAxis
+from wedgemc.atlas.verdicts import STUCK_FREE, UNDETERMINED
 from wedgemc.report.atlas_figures import INDUSTRY_THETA_DEG
 from wedgemc.report import style
 from wedgemc.status import Status
@@ -142,22 +144,23 @@ def structure_regions(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], units: str
 # --- the design window -------------------------------------------------------------------------
 
 
-def design_window(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], threshold: float,
-                  units: str = "SI") -> tuple[pd.DataFrame, str | None]:
-    """Stuck-free ranges of the window axis for every cell of the other axes.
+def design_window(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], units: str = "SI") -> tuple[pd.DataFrame, str | None]:
+    """Certified stuck-free and undetermined ranges of the window axis for every cell of the other axes.
 
     The window axis is ``theta`` when it is an atlas axis, else the axis of a 1-D atlas.
-    A cell is stuck-free when it has instances and its stuck-prone share is below
-    ``threshold``; neighbouring stuck-free cells form one range. Empty cells break ranges.
+    Ranges are runs of neighbouring cells with the same ``verdict``
+    (:mod:`wedgemc.atlas.verdicts`); empty cells break them.
 
     Returns
     -------
     window : pandas.DataFrame
         One row per cell of the other axes: their ranges (``range_<axis>``),
-        ``stuck_free`` (ranges as text, ``"none"`` when there is none), ``widest``
-        (the widest range's width in display units), ``covered`` (share of the window
-        axis' cells that are stuck-free) and, on a theta axis that contains it,
-        ``industry_angle_free`` (whether the cell at 37.5 deg is stuck-free).
+        ``stuck_free`` (the certified ranges as text, ``"none"`` when there is none),
+        ``undetermined`` (ranges whose interval contains the threshold, ``"none"``),
+        ``widest`` (the widest certified range's width in display units), ``covered``
+        (share of the window axis' cells certified stuck-free) and, on a theta axis that
+        contains it, ``industry_angle`` (the verdict of the cell at 37.5 deg, ``"no
+        instances"`` when empty).
     axis : str or None
         The window axis, ``None`` when the atlas has none (no table then).
     """
@@ -169,8 +172,8 @@ def design_window(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], threshold: flo
     else:
         return pd.DataFrame(), None
     shape = tuple(a.bins for a in axes)
-    share = atlas["stuck_prone_fraction"].to_numpy(float).reshape(shape)
     count = atlas["count"].to_numpy().reshape(shape)
+    verdict = np.where(count.ravel() > 0, atlas["verdict"].to_numpy(dtype=object), None).reshape(shape)
     window_axis = axes[w]
     edges = window_axis.edges()
     scale = style.parameter_scale(window_axis.name)
@@ -178,21 +181,26 @@ def design_window(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], threshold: flo
     industry = None
     if window_axis.name == "theta" and edges[0] <= np.radians(INDUSTRY_THETA_DEG) <= edges[-1]:
         industry = int(window_axis.index(np.array([np.radians(INDUSTRY_THETA_DEG)]))[0])
+
+    def text(runs: list[tuple[int, int]]) -> str:
+        return ", ".join(format_range(window_axis.name, edges[a], edges[b], units) for a, b in runs) or "none"
+
     rows = []
     for cell in itertools.product(*[range(shape[i]) for i in others]):
         index = [slice(None)] * len(axes)
         for i, k in zip(others, cell):
             index[i] = k
-        free = (count[tuple(index)] > 0) & (share[tuple(index)] < threshold)
+        line = verdict[tuple(index)]
+        free, undecided = line == STUCK_FREE, line == UNDETERMINED
         ranges = _runs(free)
         row = {f"range_{axes[i].name}": format_range(axes[i].name, axes[i].edges()[k], axes[i].edges()[k + 1], units)
                for i, k in zip(others, cell)}
-        row["stuck_free"] = ", ".join(format_range(window_axis.name, edges[a], edges[b], units)
-                                      for a, b in ranges) or "none"
+        row["stuck_free"] = text(ranges)
+        row["undetermined"] = text(_runs(undecided))
         row["widest"] = max(((edges[b] - edges[a]) * scale for a, b in ranges), default=0.0)
         row["covered"] = float(free.mean()) if free.size else 0.0
         if industry is not None:
-            row["industry_angle_free"] = bool(free[industry])
+            row["industry_angle"] = (line[industry] or "no instances").replace("_", "-")
         rows.append(row)
     return pd.DataFrame(rows), window_axis.name
 
