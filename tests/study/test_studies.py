@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from tests.study.kit import ENGINE
+from wedgemc.atlas.verdicts import fewest_to_certify
 from wedgemc.study.config import load_config
 from wedgemc.study.runner import run_study
 
@@ -35,6 +36,9 @@ def test_quickstart_is_the_theta_mu_atlas_of_the_generic_set_at_omega_1_35():
     assert config.model_table["preset"] == "generic" and config.params.Omega == 1.35
     assert config.varied == ("theta", "mu") and config.atlas.axes == ("theta", "mu")
     assert 1000 <= config.study.instances <= 10000
+    # Enough instances per cell for a cell without stuck-prone instances to be certified stuck-free.
+    per_cell = config.study.instances / math.prod(config.atlas.bins)
+    assert per_cell >= fewest_to_certify(config.report.stuck_free_threshold, config.atlas.confidence)
 
 
 def test_study_specific_contents():
