@@ -30,6 +30,9 @@ def test_templated_names_match_their_family_only():
     assert columns.describe("mu_bin", columns.ATLAS).name == "{axis}_bin"
     assert columns.describe("share_periodic", columns.ATLAS).name == "share_{status}"
     assert columns.describe("bin", columns.ATLAS) is None
+    assert columns.describe("share_periodic_low", columns.ATLAS).name == "share_{status}_low"
+    assert columns.describe("mu_low", columns.ATLAS).name == "{axis}_low"
+    assert columns.describe("stuck_prone_fraction_high", columns.ATLAS).name == "stuck_prone_fraction_high"
 
 
 def test_a_written_shard_carries_units_and_descriptions(tmp_path):

@@ -110,13 +110,23 @@ ATLAS: tuple[Column, ...] = (
     _c("{axis}_high", "float64", "axis unit", "upper edge of the cell along the axis"),
     _c("count", "int64", "", "instances in the cell"),
     _c("stuck_prone_fraction", "float64", "1", "share of stuck-prone instances in the cell"),
+    _c("stuck_prone_fraction_low", "float64", "1", "lower end of the share's binomial interval (Jeffreys)"),
+    _c("stuck_prone_fraction_high", "float64", "1", "upper end of the share's binomial interval (Jeffreys)"),
+    _c("verdict", "string", "", "stuck_free, stuck_prone or undetermined (null: empty cell)"),
+    _c("mean_stuck_fraction", "float64", "1", "mean stuck_fraction of the cell"),
+    _c("mean_stuck_fraction_se", "float64", "1", "standard error of mean_stuck_fraction"),
+    _c("mean_stick_fraction", "float64", "1", "mean stick_fraction of the cell"),
+    _c("mean_stick_fraction_se", "float64", "1", "standard error of mean_stick_fraction"),
+    _c("mean_n_impacts", "float64", "1/period", "mean n_impacts of the cell"),
+    _c("mean_n_impacts_se", "float64", "1/period", "standard error of mean_n_impacts"),
     _c("dominant_structure", "string", "", "most frequent structure family among settled instances"),
     _c("dominant_structure_share", "float64", "1", "share of the cell with the dominant structure"),
-    _c("n_structures", "int64", "", "distinct structure families among settled instances"),
+    _c("dominant_structure_share_low", "float64", "1", "lower end of the share's binomial interval"),
+    _c("dominant_structure_share_high", "float64", "1", "upper end of the share's binomial interval"),
+    _c("n_structures", "int32", "", "distinct structure families among settled instances"),
     _c("share_{status}", "float64", "1", "share of the cell's instances with this status"),
-    _c("mean_stuck_fraction", "float64", "1", "mean stuck_fraction of the cell"),
-    _c("mean_stick_fraction", "float64", "1", "mean stick_fraction of the cell"),
-    _c("mean_n_impacts", "float64", "1/period", "mean n_impacts of the cell"),
+    _c("share_{status}_low", "float64", "1", "lower end of the status share's binomial interval"),
+    _c("share_{status}_high", "float64", "1", "upper end of the status share's binomial interval"),
 )
 
 #: ``switching/part-NNNNN.parquet`` (one row per switching event of the record window).
@@ -219,11 +229,17 @@ def names(columns: Iterable[Column]) -> tuple[str, ...]:
 
 
 def describe(name: str, columns: Iterable[Column]) -> Column | None:
-    """The entry of ``columns`` that describes column ``name`` (templates match), or ``None``."""
+    """The entry of ``columns`` that describes column ``name``, or ``None``.
+
+    An exact name wins; among matching templates the most specific (longest literal
+    part) does, so ``share_periodic_low`` is a ``share_{status}_low``, not an ``{axis}_low``.
+    """
+    columns = tuple(columns)
     for column in columns:
-        if column.matches(name):
+        if column.name == name:
             return column
-    return None
+    templates = [c for c in columns if "{" in c.name and c.matches(name)]
+    return max(templates, key=lambda c: len(re.sub(r"\{\w+\}", "", c.name)), default=None)
 
 
 def annotate(schema: pa.Schema, columns: Iterable[Column]) -> pa.Schema:
