@@ -1,0 +1,478 @@
+"""Kernel stages that advance the mode in force to its next event or to the period end.
+
+The reference's ``advance_free`` and ``advance_stick`` are one function here,
+:func:`advance_moving`, because FREE and STICK scan the detection grid the same way
+and every call site of an inlined Taichi function is compiled again; ``advance_stuck``
+is :func:`advance_stuck`. Each returns the ``END_*`` code of what ends it, with the
+state at that instant in ``st`` (``s`` = T when the period ended first).
+
+The scan keeps the previous and the next grid point as :class:`ScanPoint`; between grid
+points the state moves by the exact one-step propagators of :mod:`wedgemc.engine.layout`
+(no exp/sin/cos), the closed form is used from the anchor to the first grid point, for
+every refinement and at the segment's end (re-anchoring, so nothing accumulates).
+"""
+
+
+import taichi as ti
+
+from wedgemc.engine.closed_form import (
+    KIND_GAP, KIND_HOLD, KIND_JERK, KIND_SPEED, KIND_VELOCITY, Segment, make_segment, segment_state,
+)
+from wedgemc.engine.events import NO_ROOT, find_root, first_downward_crossing, next_cosine_crossing
+from wedgemc.engine.kernel_state import (
+    ACC_STICK, ACC_STUCK, ACC_WORK_DOWN, ACC_WORK_UP, CB, END_IMPACT, END_NONE, END_RELEASE_DOWN, END_RELEASE_UP, END_SEPARATION, END_ZERO_VELOCITY, FREE, I, PB,
+    accel, acceleration, jerk_of, observe, phase, separation_of, separation_rate,
+)
+
+Propagator = ti.types.matrix(2, 5, ti.f64)
+Vec2 = ti.types.vector(2, ti.f64)
+Vec4 = ti.types.vector(4, ti.f64)
+
+
+@ti.dataclass
+class Scan:
+    """What one FREE/STICK segment's scan needs besides the state: the scanned dynamics
+    (bolster in FREE, the joined bodies in STICK), its event functions and tolerances."""
+
+    free: ti.i32
+    fdir: ti.f64  # the STICK direction as a float (0 in FREE)
+    c: ti.f64
+    k: ti.f64
+    b: ti.f64
+    q: ti.f64
+    kind_1: ti.i32  # first event function: gap (FREE) or speed (STICK); the second is hold
+    eps_1: ti.f64  # how far each must fall below 0 in the anchor's step (reference EVENT_EPS)
+    eps_2: ti.f64
+    slope_eps_1: ti.f64  # round-off floor of each one's slope at the anchor
+    slope_eps_2: ti.f64
+    prop: ti.i32  # first column of its one-step propagator
+
+
+@ti.dataclass
+class ScanPoint:
+    """One point of the detection grid: local time from the anchor, the states, the forcing
+    phase's cos/sin and the event functions' values and slopes."""
+
+    tau: ti.f64
+    xa: ti.f64
+    va: ti.f64
+    aa: ti.f64
+    ja: ti.f64
+    xb: ti.f64
+    vb: ti.f64
+    cos: ti.f64
+    sin: ti.f64
+    f1: ti.f64
+    d1: ti.f64
+    f2: ti.f64
+    d2: ti.f64
+
+
+@ti.func
+def load_propagator(consts: ti.types.ndarray(), i: ti.i32, base: ti.i32) -> Propagator:
+    """The one-step map of a dynamics (layout.PROPAGATOR_BLOCK) into registers.
+
+    Loaded once per segment: reading the 10 coefficients from the constant matrix at
+    every step would make the scan memory-bound.
+    """
+    return Propagator([[consts[i, base], consts[i, base + 1], consts[i, base + 4], consts[i, base + 5],
+                        consts[i, base + 8]],
+                       [consts[i, base + 2], consts[i, base + 3], consts[i, base + 6], consts[i, base + 7],
+                        consts[i, base + 9]]])
+
+
+@ti.func
+def propagate(m: Propagator, x: ti.f64, v: ti.f64, cos_phase: ti.f64, sin_phase: ti.f64) -> Vec2:
+    """Exact one-step map over h from a grid state."""
+    return Vec2(m[0, 0] * x + m[0, 1] * v + m[0, 2] * cos_phase + m[0, 3] * sin_phase + m[0, 4],
+                m[1, 0] * x + m[1, 1] * v + m[1, 2] * cos_phase + m[1, 3] * sin_phase + m[1, 4])
+
+
+@ti.func
+def rotate(inst: ti.template(), cos_phase: ti.f64, sin_phase: ti.f64) -> Vec2:
+    """cos and sin of the forcing phase one detection step later."""
+    return Vec2(cos_phase * inst.cos_step - sin_phase * inst.sin_step,
+                sin_phase * inst.cos_step + cos_phase * inst.sin_step)
+
+
+@ti.func
+def anchor_slope(slope: ti.f64, curvature: ti.f64, tolerance: ti.f64) -> ti.f64:
+    """Port of ``wedgemc.reference.roots.anchor_slope``: a round-off slope takes the curvature's sign."""
+    result = slope
+    if ti.abs(slope) <= tolerance and curvature != 0.0:
+        result = tolerance
+        if curvature < 0.0:
+            result = -tolerance
+    return result
+
+
+@ti.func
+def event_values(sc: ti.template(), inst: ti.template(), xa: ti.f64, va: ti.f64, aa: ti.f64, xb: ti.f64,
+                 vb: ti.f64, cos_phase: ti.f64, sin_phase: ti.f64) -> Vec4:
+    """``(F1, F1', F2, F2')``, each event a downward zero crossing: FREE the gap ``z``;
+    STICK the speed ``s y`` and the hold ``-(a1f - a2f)`` (0, 0 in FREE)."""
+    out = Vec4(xa - xb, va - vb, 0.0, 0.0)
+    if sc.free == 0:
+        out = Vec4(sc.fdir * va, sc.fdir * aa, -separation_of(inst, xa, va, cos_phase),
+                   -separation_rate(inst, va, aa, sin_phase))
+    return out
+
+
+@ti.func
+def candidate(f_next: ti.f64, d_prev: ti.f64, d_next: ti.f64) -> ti.i32:
+    """A step may hold a downward crossing only if F ends negative or has an interior minimum
+    (the reference's ``candidate_steps``)."""
+    return f_next < 0.0 or (d_prev < 0.0 and d_next > 0.0)
+
+
+@ti.func
+def start_scan(sc: ti.template(), st: ti.template(), inst: ti.template(), consts: ti.types.ndarray(),
+               i: ti.i32, phase_now: ti.f64) -> ScanPoint:
+    """The anchor as the first scan point, slopes floored as the reference does."""
+    p = ScanPoint(tau=0.0, xa=st.x1, va=st.y1, xb=st.x2, vb=st.y2, cos=ti.cos(phase_now), sin=ti.sin(phase_now))
+    p.aa = accel(sc.c, sc.k, sc.b, sc.q, p.xa, p.va, p.cos)
+    p.ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, p.sin, p.va, p.aa)
+    # Curvatures of the event functions at the anchor (see anchor_slope).
+    curvature_1 = sc.fdir * p.ja
+    if sc.free != 0:
+        curvature_1 = p.aa - acceleration(consts, i, CB["wedge"], p.xb, p.vb, p.cos)
+    curvature_2 = -(inst.gx * p.aa + inst.gy * p.ja - inst.gq * inst.omega * inst.omega * p.cos)
+    f = event_values(sc, inst, p.xa, p.va, p.aa, p.xb, p.vb, p.cos, p.sin)
+    p.f1 = f[0]
+    p.d1 = anchor_slope(f[1], curvature_1, sc.slope_eps_1)
+    p.f2 = -separation_of(inst, p.xa, p.va, p.cos)
+    p.d2 = anchor_slope(-separation_rate(inst, p.va, p.aa, p.sin), curvature_2, sc.slope_eps_2)
+    return p
+
+
+@ti.func
+def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Propagator, prev: ti.template(),
+              k: ti.i32, window: ti.i32, extremes: ti.types.ndarray(), i: ti.i32) -> ti.i32:
+    """Advance ``prev`` by whole steps with the propagators alone while no event function can
+    have crossed zero; returns the new grid index. The general step then redoes the step that
+    holds a candidate (and the last one, to T exactly). In the window a FREE step also feeds
+    the bolster extremes from grid values, and a step where the velocity or the jerk changes
+    sign stops the fast scan (the general step locates that extremum); STICK in the window
+    always takes the general step (friction work)."""
+    if sc.free != 0:
+        while k < inst.n_steps:
+            pa = propagate(m_a, prev.xa, prev.va, prev.cos, prev.sin)
+            pb = propagate(m_b, prev.xb, prev.vb, prev.cos, prev.sin)
+            f1 = pa[0] - pb[0]
+            d1 = pa[1] - pb[1]
+            if candidate(f1, prev.d1, d1):
+                break
+            rot = rotate(inst, prev.cos, prev.sin)
+            if window != 0:
+                aa = accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
+                ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, rot[1], pa[1], aa)
+                if prev.va * pa[1] < 0.0 or prev.ja * ja < 0.0:
+                    break
+                observe(extremes, i, pa[0], pa[0], aa, aa)
+                prev.aa = aa
+                prev.ja = ja
+            prev.sin = rot[1]
+            prev.cos = rot[0]
+            prev.xa = pa[0]
+            prev.va = pa[1]
+            prev.xb = pb[0]
+            prev.vb = pb[1]
+            prev.f1 = f1
+            prev.d1 = d1
+            k += 1
+    else:
+        while k < inst.n_steps:
+            pa = propagate(m_a, prev.xa, prev.va, prev.cos, prev.sin)
+            rot = rotate(inst, prev.cos, prev.sin)
+            aa = accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
+            f = event_values(sc, inst, pa[0], pa[1], aa, 0.0, 0.0, rot[0], rot[1])
+            if candidate(f[0], prev.d1, f[1]) or candidate(f[2], prev.d2, f[3]):
+                break
+            prev.xa = pa[0]
+            prev.va = pa[1]
+            prev.cos = rot[0]
+            prev.sin = rot[1]
+            prev.f1 = f[0]
+            prev.d1 = f[1]
+            prev.f2 = f[2]
+            prev.d2 = f[3]
+            k += 1
+    return k
+
+
+@ti.func
+def next_point(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, m_a: Propagator,
+               m_b: Propagator, prev: ti.template(), first_step: ti.i32, s: ti.f64, s_next: ti.f64) -> ScanPoint:
+    """The grid point at local time ``s_next``: by the closed form after the anchor, else one
+    propagator step from ``prev``."""
+    p = ScanPoint(tau=s_next - s, xb=prev.xb, vb=prev.vb, ja=prev.ja)
+    if first_step != 0:
+        st_a = segment_state(seg_a, p.tau)
+        st_b = segment_state(seg_b, p.tau)
+        p.xa = st_a[0]
+        p.va = st_a[1]
+        p.xb = st_b[0]
+        p.vb = st_b[1]
+        phase_next = inst.base_phase + inst.omega * s_next
+        p.cos = ti.cos(phase_next)
+        p.sin = ti.sin(phase_next)
+    else:
+        pa = propagate(m_a, prev.xa, prev.va, prev.cos, prev.sin)
+        p.xa = pa[0]
+        p.va = pa[1]
+        if sc.free != 0:
+            pb = propagate(m_b, prev.xb, prev.vb, prev.cos, prev.sin)
+            p.xb = pb[0]
+            p.vb = pb[1]
+        rot = rotate(inst, prev.cos, prev.sin)
+        p.cos = rot[0]
+        p.sin = rot[1]
+    p.aa = accel(sc.c, sc.k, sc.b, sc.q, p.xa, p.va, p.cos)
+    f = event_values(sc, inst, p.xa, p.va, p.aa, p.xb, p.vb, p.cos, p.sin)
+    p.f1 = f[0]
+    p.d1 = f[1]
+    p.f2 = f[2]
+    p.d2 = f[3]
+    return p
+
+
+@ti.func
+def locate_event(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
+                 nxt: ti.template(), first_step: ti.i32) -> Vec2:
+    """``(tau, END_*)`` of the first event in ``(prev.tau, nxt.tau]``, tau = NO_ROOT if none.
+
+    Impact (FREE) or zero velocity (STICK) first, then separation (STICK), which wins a tie
+    as in the reference; one call site of the root finder (compile time).
+    """
+    root = NO_ROOT
+    what = END_NONE
+    for which in range(2):
+        kind_w = sc.kind_1
+        fp = prev.f1
+        fn = nxt.f1
+        dp = prev.d1
+        dn = nxt.d1
+        eps_w = sc.eps_1
+        if which == 1:
+            kind_w = KIND_HOLD
+            fp = prev.f2
+            fn = nxt.f2
+            dp = prev.d2
+            dn = nxt.d2
+            eps_w = sc.eps_2
+        if (which == 0 or sc.free == 0) and candidate(fn, dp, dn):
+            found = first_downward_crossing(kind_w, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq,
+                                            prev.tau, nxt.tau, fp, fn, dp, dn, -eps_w, first_step)
+            if found != NO_ROOT and (root == NO_ROOT or found < root or (which == 1 and found == root)):
+                root = found
+                what = END_IMPACT
+                if which == 1:
+                    what = END_SEPARATION
+                elif sc.free == 0:
+                    what = END_ZERO_VELOCITY
+    return Vec2(root, what)
+
+
+@ti.func
+def end_of_step(sc: ti.template(), inst: ti.template(), seg_a: Segment, nxt: ti.template(), root: ti.f64,
+                phase_now: ti.f64) -> ScanPoint:
+    """The scanned body's state where the step's statistics end: the grid point, or the event."""
+    p = ScanPoint(tau=nxt.tau, xa=nxt.xa, va=nxt.va, aa=nxt.aa, cos=nxt.cos, sin=nxt.sin)
+    if root != NO_ROOT:
+        sa = segment_state(seg_a, root)
+        p = ScanPoint(tau=root, xa=sa[0], va=sa[1], aa=sa[2], cos=ti.cos(phase_now + inst.omega * root),
+                      sin=ti.sin(phase_now + inst.omega * root))
+    p.ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, p.sin, p.va, p.aa)
+    return p
+
+
+@ti.func
+def track_extremes(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
+                   end: ti.template(), extremes: ti.types.ndarray(), i: ti.i32):
+    """Bolster extremes over one step (the reference's ``track_extremes``): the one-sided values
+    at both ends, and interior extremes where the velocity (x1) or the jerk (a1) changes sign."""
+    observe(extremes, i, ti.min(prev.xa, end.xa), ti.max(prev.xa, end.xa), ti.min(prev.aa, end.aa),
+            ti.max(prev.aa, end.aa))
+    for which in range(2):  # one call site of the root finder (compile time)
+        changes = prev.va * end.va < 0.0
+        kind_x = KIND_VELOCITY
+        left = prev.va
+        right = end.va
+        if which == 1:
+            changes = prev.ja * end.ja < 0.0
+            kind_x = KIND_JERK
+            left = prev.ja
+            right = end.ja
+        if changes:
+            tx = find_root(kind_x, 0, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq, prev.tau, end.tau,
+                           left, right)[0]
+            sx = segment_state(seg_a, tx)
+            observe(extremes, i, sx[0], sx[0], sx[2], sx[2])
+
+
+@ti.func
+def accumulate_stick(sc: ti.template(), st: ti.template(), inst: ti.template(), prev: ti.template(),
+                     end: ti.template(), consts: ti.types.ndarray(), i: ti.i32, accumulators: ti.types.ndarray(),
+                     n: ti.i32):
+    """Stick time and friction work per wedge ``-mu cos(theta) int N |y| dt`` over one step.
+
+    ``N = n_s (a1f - a2f)``; end-corrected trapezoid rule from the closed-form derivative
+    (exact for cubics), where the reference uses a 6-point Gauss rule.
+    """
+    width = end.tau - prev.tau
+    factor = consts[i, I["normal_up"]]
+    if st.direction < 0:
+        factor = consts[i, I["normal_down"]]
+    sep_prev = -prev.f2
+    dsep_prev = -prev.d2
+    sep_end = separation_of(inst, end.xa, end.va, end.cos)
+    dsep_end = separation_rate(inst, end.va, end.aa, end.sin)
+    rate_prev = factor * sep_prev * sc.fdir * prev.va
+    rate_end = factor * sep_end * sc.fdir * end.va
+    drate_prev = factor * sc.fdir * (dsep_prev * prev.va + sep_prev * prev.aa)
+    drate_end = factor * sc.fdir * (dsep_end * end.va + sep_end * end.aa)
+    integral = 0.5 * width * (rate_prev + rate_end) + width * width / 12.0 * (drate_prev - drate_end)
+    work = -consts[i, I["friction_factor"]] * integral
+    if st.direction > 0:
+        accumulators[i, n, ACC_WORK_UP] += work
+    else:
+        accumulators[i, n, ACC_WORK_DOWN] += work
+    accumulators[i, n, ACC_STICK] += width
+
+
+@ti.func
+def scan_of(st: ti.template(), consts: ti.types.ndarray(), i: ti.i32) -> Scan:
+    """The scanned dynamics and event functions of the mode in force (FREE or STICK)."""
+    free = st.mode == FREE
+    base = CB["bolster"]
+    prop = PB["bolster"]
+    if not free:
+        base = CB["up"]
+        prop = PB["up"]
+        if st.direction < 0:
+            base = CB["down"]
+            prop = PB["down"]
+    sc = Scan(free=ti.cast(free, ti.i32), fdir=ti.cast(st.direction, ti.f64), c=consts[i, base],
+              k=consts[i, base + 1], b=consts[i, base + 2], q=consts[i, base + 3], kind_1=KIND_GAP,
+              eps_1=consts[i, I["eps_z"]], eps_2=consts[i, I["eps_g"]], slope_eps_1=consts[i, I["eps_v"]],
+              slope_eps_2=consts[i, I["eps_j"]], prop=prop)
+    if not free:
+        sc.kind_1 = KIND_SPEED
+        sc.eps_1 = consts[i, I["eps_v"]]
+        sc.slope_eps_1 = consts[i, I["eps_g"]]
+    return sc
+
+
+@ti.func
+def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndarray(), i: ti.i32, window: ti.i32,
+                   accumulators: ti.types.ndarray(), extremes: ti.types.ndarray()) -> ti.i32:
+    """FREE or STICK: anchor the segment(s) at ``st.s``, scan the detection grid to the first
+    event or to T, and re-anchor the state there (the reference's ``advance_free`` and
+    ``advance_stick``). Returns the ``END_*`` code of the event (END_NONE: the period ended)."""
+    sc = scan_of(st, consts, i)
+    phase_now = phase(st, inst)
+    s = st.s
+    seg_a = make_segment(sc.c, sc.k, sc.b, sc.q, inst.omega, phase_now, st.x1, st.y1)
+    seg_b = make_segment(consts[i, CB["wedge"]], consts[i, CB["wedge"] + 1], consts[i, CB["wedge"] + 2],
+                         consts[i, CB["wedge"] + 3], inst.omega, phase_now, st.x2, st.y2)
+    m_a = load_propagator(consts, i, sc.prop)
+    m_b = load_propagator(consts, i, PB["wedge"])
+    prev = start_scan(sc, st, inst, consts, i, phase_now)
+    k = ti.cast(ti.floor(s / inst.h), ti.i32) + 1
+    what = END_NONE
+    tau_end = inst.T - s
+    first_step = 1
+    while True:
+        if first_step == 0 and (sc.free != 0 or window == 0):
+            k_start = k
+            k = fast_scan(sc, inst, m_a, m_b, prev, k, window, extremes, i)
+            if k > k_start:
+                prev.tau = (k - 1) * inst.h - s
+        # Next grid point (local time in the period), the last one is T exactly.
+        s_next = inst.T
+        if k < inst.n_steps:
+            s_next = k * inst.h
+        if s_next <= s and k < inst.n_steps:
+            k += 1
+            continue
+        nxt = next_point(sc, inst, seg_a, seg_b, m_a, m_b, prev, first_step, s, s_next)
+        found = locate_event(sc, inst, seg_a, seg_b, prev, nxt, first_step)
+        root = found[0]
+        if window != 0:
+            end = end_of_step(sc, inst, seg_a, nxt, root, phase_now)
+            track_extremes(sc, inst, seg_a, seg_b, prev, end, extremes, i)
+            if sc.free == 0:
+                accumulate_stick(sc, st, inst, prev, end, consts, i, accumulators, st.j - inst.first_period)
+            prev.ja = end.ja
+        if root != NO_ROOT:
+            tau_end = root
+            what = ti.cast(found[1], ti.i32)
+            break
+        if k >= inst.n_steps:
+            break
+        ja = prev.ja  # the jerk is carried (only the window's statistics use it)
+        prev = nxt
+        prev.ja = ja
+        first_step = 0
+        k += 1
+    end_segment(st, inst, seg_a, seg_b, what, tau_end)
+    return what
+
+
+@ti.func
+def end_segment(st: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, what: ti.i32,
+                tau_end: ti.f64):
+    """Re-anchor: the exact state at the end of the segment (contact: equal positions)."""
+    end_a = segment_state(seg_a, tau_end)
+    st.x1 = end_a[0]
+    st.y1 = end_a[1]
+    if st.mode == FREE:
+        end_b = segment_state(seg_b, tau_end)
+        st.x2 = end_b[0]
+        st.y2 = end_b[1]
+        if what == END_IMPACT:
+            st.x2 = st.x1
+    else:
+        st.x2 = st.x1
+        st.y2 = st.y1
+    if what == END_NONE:
+        st.s = inst.T
+    else:
+        st.s = st.s + tau_end
+
+
+@ti.func
+def advance_stuck(st: ti.template(), inst: ti.template(), consts: ti.types.ndarray(), i: ti.i32, window: ti.i32,
+                  accumulators: ti.types.ndarray(), extremes: ti.types.ndarray()) -> ti.i32:
+    """Analytic STUCK phase: wait for a release (up, or down unless self-locking) or for the
+    normal force to vanish, whichever comes first, or the period end."""
+    x = st.x1
+    phase_now = phase(st, inst)
+    tau = next_cosine_crossing(consts[i, CB["up"] + 2] - consts[i, CB["up"] + 1] * x, consts[i, CB["up"] + 3],
+                               phase_now, inst.omega, 1)
+    what = END_RELEASE_UP
+    if inst.self_locking == 0:
+        tau_down = next_cosine_crossing(consts[i, CB["down"] + 2] - consts[i, CB["down"] + 1] * x,
+                                        consts[i, CB["down"] + 3], phase_now, inst.omega, 0)
+        if tau_down < tau:
+            tau = tau_down
+            what = END_RELEASE_DOWN
+    tau_sep = next_cosine_crossing(inst.gx * x + inst.g0, inst.gq, phase_now, inst.omega, 1)
+    if tau_sep < tau:
+        tau = tau_sep
+        what = END_SEPARATION
+    remaining = inst.T - st.s
+    duration = remaining
+    if tau < remaining:
+        duration = tau
+    if window != 0:
+        n = st.j - inst.first_period
+        accumulators[i, n, ACC_STUCK] += duration
+        accumulators[i, n, ACC_STICK] += duration
+        observe(extremes, i, x, x, 0.0, 0.0)
+    if tau < remaining:
+        st.s = st.s + tau
+    else:
+        st.s = inst.T
+        what = END_NONE
+    return what
