@@ -19,6 +19,7 @@ PENDING = 15  # label of a STICK mapping whose end is not known yet
 EV_IMPACT, EV_CAPTURE, EV_ZERO_VELOCITY, EV_RELEASE, EV_SEPARATION = 0, 1, 2, 3, 4
 # What ends an advance (the transition to apply at the current time).
 END_NONE, END_IMPACT, END_ZERO_VELOCITY, END_SEPARATION, END_RELEASE_UP, END_RELEASE_DOWN = 0, 1, 2, 3, 4, 5
+END_INITIAL = 6  # the run's first transition: the initial state is read
 START_INITIAL, START_IMPACT, START_CAPTURE, START_SEPARATION, START_ZERO_VELOCITY, START_RELEASE = 0, 1, 2, 3, 4, 5
 CLOSING_PERIODS = 2  # as wedgemc.reference.integrator.CLOSING_PERIODS
 # Columns of the flag output.
@@ -77,7 +78,7 @@ class InstanceState:
     closing: ti.i32  # past the window, only to close the last mapping
     running: ti.i32
     at_period_start: ti.i32
-    pending: ti.i32  # a transition due before the next advance (the initial impact)
+    pending: ti.i32  # a transition due before the next advance (reading the initial state, its impact)
     diverged: ti.i32
     overflow: ti.i32
     n_mappings: ti.i32

@@ -7,12 +7,12 @@ in stages named like the reference's methods, over a typed per-instance state
 ============================  ==============================================
 reference ``ReferenceIntegrator``  kernel stage
 ============================  ==============================================
-``start``                     :func:`start`
+``start``                     :func:`initial` (applied as the first transition)
 ``integrate`` (loop head)     :func:`period_start`
 ``advance_free/_stick``       :func:`wedgemc.engine.advance.advance_moving`
 ``advance_stuck``             :func:`wedgemc.engine.advance.advance_stuck`
 ``impact``                    :func:`impact`
-``enter_contact``             :func:`enter_contact` (capture, zero velocity, initial)
+``enter_contact``             :func:`enter_contact` (after capture, zero velocity, initial)
 ``separate``                  :func:`separate`
 ``zero_velocity``             :func:`zero_velocity`
 ``release``                   :func:`release`
@@ -21,6 +21,7 @@ reference ``ReferenceIntegrator``  kernel stage
 ``record_event``              :func:`record_event`
 ``check_divergence``          :func:`check_divergence`
 ``integrate`` (period end)    :func:`period_end`
+(the rule dispatch)           :func:`apply_transition`
 ``resolve_pending_labels``    :func:`finish`
 ============================  ==============================================
 
@@ -35,7 +36,7 @@ import taichi as ti
 
 from wedgemc.engine.advance import advance_moving, advance_stuck
 from wedgemc.engine.kernel_state import (  # noqa: F401  (codes and columns are part of this module's face)
-    ACC_IMPACTS, ACC_STICK, ACC_STUCK, ACC_WORK_DOWN, ACC_WORK_UP, CB, CLOSING_PERIODS, END_IMPACT, END_NONE,
+    ACC_IMPACTS, ACC_STICK, ACC_STUCK, ACC_WORK_DOWN, ACC_WORK_UP, CB, CLOSING_PERIODS, END_IMPACT, END_INITIAL, END_NONE,
     END_RELEASE_DOWN, END_RELEASE_UP, END_SEPARATION, END_ZERO_VELOCITY, EV_CAPTURE, EV_IMPACT, EV_RELEASE,
     EV_SEPARATION, EV_ZERO_VELOCITY, EVENT_FIELDS, FLAG_DIVERGED, FLAG_EVENTS, FLAG_EVENTS_LOST, FLAG_MAPPINGS,
     FLAG_OVERFLOW, FLAG_WINDOW_LABEL, FREE, I, N_ACC, N_EVENT_FIELDS, N_FLAGS, PENDING, START_CAPTURE,
@@ -90,10 +91,12 @@ def start_mapping(st: ti.template(), inst: ti.template(), label: ti.i32, start_k
 
 
 @ti.func
-def record_event(st: ti.template(), inst: ti.template(), kind: ti.i32, normal: ti.f64, y1_pre: ti.f64,
-                 y2_pre: ti.f64, events: ti.types.ndarray(), accumulators: ti.types.ndarray(), i: ti.i32):
+def record_event(st: ti.template(), inst: ti.template(), kind: ti.i32, normal: ti.f64, y1: ti.f64, y2: ti.f64,
+                 y1_pre: ti.f64, y2_pre: ti.f64, events: ti.types.ndarray(), accumulators: ti.types.ndarray(),
+                 i: ti.i32):
     """Count an event against the per-period budget; in the window count impacts and keep
-    the record (state after the event, label of the mapping it starts)."""
+    the record (state after the event, label of the mapping it starts; the pre-impact
+    velocities of an impact)."""
     st.events_this_period += 1
     if st.events_this_period > inst.max_events:
         st.overflow = 1
@@ -106,12 +109,12 @@ def record_event(st: ti.template(), inst: ti.template(), kind: ti.i32, normal: t
             events[i, st.n_events, 1] = kind
             events[i, st.n_events, 2] = st.cur_label
             events[i, st.n_events, 3] = st.x1
-            events[i, st.n_events, 4] = st.y1
+            events[i, st.n_events, 4] = y1
             events[i, st.n_events, 5] = st.x2
-            events[i, st.n_events, 6] = st.y2
+            events[i, st.n_events, 6] = y2
             events[i, st.n_events, 7] = normal
-            events[i, st.n_events, 8] = y1_pre
-            events[i, st.n_events, 9] = y2_pre
+            events[i, st.n_events, 8] = ti.select(kind == EV_IMPACT, y1_pre, ti.math.nan)
+            events[i, st.n_events, 9] = ti.select(kind == EV_IMPACT, y2_pre, ti.math.nan)
             events[i, st.n_events, 10] = n
         else:
             st.events_lost = 1
@@ -135,6 +138,28 @@ def contact_normal(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
 
 
 # ------------------------------------------------------------------------ transitions
+@ti.dataclass
+class Transition:
+    """What a transition rule decided beyond the new mode: whether the bodies join (and at
+    which velocity), the new mapping's label and start kind, and the events to record.
+
+    The rules fill it and :func:`apply_transition` carries it out, so that entering contact,
+    starting a mapping and recording an event each have one call site (every call site of an
+    inlined Taichi function is compiled again)."""
+
+    contact: ti.i32  # 1: the bodies join with velocity contact_y (enter_contact picks the mode)
+    contact_y: ti.f64
+    label: ti.i32  # label of the new mapping when not entering contact
+    start_kind: ti.i32
+    n_records: ti.i32
+    kind_0: ti.i32
+    kind_1: ti.i32
+    y1_post: ti.f64  # an impact is listed with its post-impact velocities
+    y2_post: ti.f64
+    y1_pre: ti.f64
+    y2_pre: ti.f64
+
+
 @ti.func
 def zero_velocity_decision(inst: ti.template(), consts: ti.types.ndarray(), i: ti.i32, x: ti.f64,
                            cos_phase: ti.f64) -> ti.i32:
@@ -149,9 +174,10 @@ def zero_velocity_decision(inst: ti.template(), consts: ti.types.ndarray(), i: t
 
 
 @ti.func
-def enter_contact(st: ti.template(), inst: ti.template(), y: ti.f64, start_kind: ti.i32, cos_phase: ti.f64,
-                  consts: ti.types.ndarray(), mappings: ti.types.ndarray(), histogram: ti.types.ndarray(), i: ti.i32):
-    """Join the bodies at ``x1`` with common velocity ``y``: STICK up/down or STUCK."""
+def enter_contact(st: ti.template(), inst: ti.template(), y: ti.f64, cos_phase: ti.f64,
+                  consts: ti.types.ndarray(), i: ti.i32) -> ti.i32:
+    """Join the bodies at ``x1`` with common velocity ``y``: STICK up/down or STUCK.
+    Returns the new mapping's label (0 STUCK, else pending)."""
     decision = 0
     y_new = y
     if ti.abs(y) < inst.tol_v or (y < 0.0 and inst.self_locking != 0):
@@ -166,99 +192,136 @@ def enter_contact(st: ti.template(), inst: ti.template(), y: ti.f64, start_kind:
     st.y2 = y_new
     st.direction = decision
     label = PENDING
+    st.mode = STICK
     if decision == 0:
         st.mode = STUCK
         label = 0
+    return label
+
+
+@ti.func
+def initial(st: ti.template(), inst: ti.template(), cos_phase: ti.f64, consts: ti.types.ndarray(),
+            i: ti.i32) -> Transition:
+    """The reference's ``start``: read the initial state; contact (STICK/STUCK) or FREE. An
+    initial impact is left pending for the next iteration (the one call site of impact)."""
+    tr = Transition(label=4, start_kind=START_INITIAL)
+    st.x1 = consts[i, I["x1_0"]]
+    st.y1 = consts[i, I["y1_0"]]
+    st.x2 = consts[i, I["x2_0"]]
+    st.y2 = consts[i, I["y2_0"]]
+    initial_mode = ti.cast(consts[i, I["initial_mode"]], ti.i32)  # layout.INITIAL_MODE_CODES
+    in_contact = ti.abs(st.x1 - st.x2) <= consts[i, I["contact_tol"]]
+    if initial_mode == 2 or (initial_mode == 0 and in_contact):
+        st.x2 = st.x1
+    common = common_velocity(consts, i, st.y1, st.y2)
+    sticks = separation_of(inst, st.x1, common, cos_phase) < 0.0
+    if initial_mode == 2 or (initial_mode == 0 and in_contact and ti.abs(st.y1 - st.y2) < inst.tol_v and sticks):
+        tr.contact = 1
+        tr.contact_y = common
     else:
-        st.mode = STICK
-    start_mapping(st, inst, label, start_kind, mappings, histogram, i)
+        st.mode = FREE
+        st.direction = 0
+        if initial_mode == 0 and in_contact and (st.y1 - st.y2) <= -inst.tol_v:
+            st.pending = END_IMPACT  # z = 0, v < 0 at t0: the impact happens first
+    return tr
+
+
+@ti.func
+def common_velocity(consts: ti.types.ndarray(), i: ti.i32, y1: ti.f64, y2: ti.f64) -> ti.f64:
+    """Momentum-conserving velocity of the joined bodies."""
+    m1 = consts[i, I["m1"]]
+    m2 = consts[i, I["m2"]]
+    return (m1 * y1 + 2.0 * m2 * y2) / (m1 + 2.0 * m2)
 
 
 @ti.func
 def impact(st: ti.template(), inst: ti.template(), cos_phase: ti.f64, consts: ti.types.ndarray(),
-           mappings: ti.types.ndarray(), histogram: ti.types.ndarray(), events: ti.types.ndarray(),
-           accumulators: ti.types.ndarray(), i: ti.i32):
+           i: ti.i32) -> Transition:
     """Impact law, then capture if the rebound is below ``v_stick_tol``."""
-    y1_pre = st.y1
-    y2_pre = st.y2
-    y1 = consts[i, I["I11"]] * y1_pre + consts[i, I["I12"]] * y2_pre
-    y2 = consts[i, I["I21"]] * y1_pre + consts[i, I["I22"]] * y2_pre
-    m1 = consts[i, I["m1"]]
-    m2 = consts[i, I["m2"]]
-    joined = (m1 * y1 + 2.0 * m2 * y2) / (m1 + 2.0 * m2)
-    if ti.abs(y1 - y2) < inst.tol_v and separation_of(inst, st.x1, joined, cos_phase) < 0.0:
-        enter_contact(st, inst, joined, START_CAPTURE, cos_phase, consts, mappings, histogram, i)
-        joined_velocity = st.y1
-        # The impact is listed with its post-impact velocities, the capture with the joined one.
-        st.y1 = y1
-        st.y2 = y2
-        record_event(st, inst, EV_IMPACT, 0.0, y1_pre, y2_pre, events, accumulators, i)
-        st.y1 = joined_velocity
-        st.y2 = joined_velocity
-        record_event(st, inst, EV_CAPTURE, contact_normal(st, inst, consts, i, cos_phase), ti.math.nan,
-                     ti.math.nan, events, accumulators, i)
+    tr = Transition(n_records=1, kind_0=EV_IMPACT, kind_1=EV_CAPTURE, y1_pre=st.y1, y2_pre=st.y2)
+    tr.y1_post = consts[i, I["I11"]] * st.y1 + consts[i, I["I12"]] * st.y2
+    tr.y2_post = consts[i, I["I21"]] * st.y1 + consts[i, I["I22"]] * st.y2
+    st.y1 = tr.y1_post
+    st.y2 = tr.y2_post
+    joined = common_velocity(consts, i, tr.y1_post, tr.y2_post)
+    if ti.abs(tr.y1_post - tr.y2_post) < inst.tol_v and separation_of(inst, st.x1, joined, cos_phase) < 0.0:
+        tr.contact = 1
+        tr.contact_y = joined
+        tr.start_kind = START_CAPTURE
+        tr.n_records = 2
     else:
-        st.y1 = y1
-        st.y2 = y2
         st.mode = FREE
         st.direction = 0
-        start_mapping(st, inst, 5, START_IMPACT, mappings, histogram, i)
-        record_event(st, inst, EV_IMPACT, 0.0, y1_pre, y2_pre, events, accumulators, i)
+        tr.label = 5
+        tr.start_kind = START_IMPACT
+    return tr
 
 
 @ti.func
-def separate(st: ti.template(), inst: ti.template(), mappings: ti.types.ndarray(), histogram: ti.types.ndarray(),
-             events: ti.types.ndarray(), accumulators: ti.types.ndarray(), i: ti.i32):
+def separate(st: ti.template()) -> Transition:
     """Contact ends (N reaches 0): FREE with equal positions and velocities."""
-    close_stick_mapping(st, END_SEPARATION, mappings, histogram, events, i, inst.record_periods)
     st.mode = FREE
     st.direction = 0
-    start_mapping(st, inst, 4, START_SEPARATION, mappings, histogram, i)
-    record_event(st, inst, EV_SEPARATION, 0.0, ti.math.nan, ti.math.nan, events, accumulators, i)
+    return Transition(label=4, start_kind=START_SEPARATION, n_records=1, kind_0=EV_SEPARATION)
 
 
 @ti.func
-def zero_velocity(st: ti.template(), inst: ti.template(), cos_phase: ti.f64, consts: ti.types.ndarray(),
-                  mappings: ti.types.ndarray(), histogram: ti.types.ndarray(), events: ti.types.ndarray(),
-                  accumulators: ti.types.ndarray(), i: ti.i32):
+def zero_velocity(st: ti.template()) -> Transition:
     """STICK reached y = 0: the zero-velocity rule picks up, down or STUCK."""
-    close_stick_mapping(st, END_ZERO_VELOCITY, mappings, histogram, events, i, inst.record_periods)
-    enter_contact(st, inst, 0.0, START_ZERO_VELOCITY, cos_phase, consts, mappings, histogram, i)
-    record_event(st, inst, EV_ZERO_VELOCITY, contact_normal(st, inst, consts, i, cos_phase), ti.math.nan,
-                 ti.math.nan, events, accumulators, i)
+    return Transition(contact=1, contact_y=0.0, start_kind=START_ZERO_VELOCITY, n_records=1,
+                      kind_0=EV_ZERO_VELOCITY)
 
 
 @ti.func
-def release(st: ti.template(), inst: ti.template(), direction: ti.i32, cos_phase: ti.f64,
-            consts: ti.types.ndarray(), mappings: ti.types.ndarray(), histogram: ti.types.ndarray(),
-            events: ti.types.ndarray(), accumulators: ti.types.ndarray(), i: ti.i32):
+def release(st: ti.template(), direction: ti.i32) -> Transition:
     """STUCK ends: STICK from rest in ``direction``."""
     st.mode = STICK
     st.direction = direction
     st.y1 = 0.0
     st.y2 = 0.0
-    start_mapping(st, inst, PENDING, START_RELEASE, mappings, histogram, i)
-    record_event(st, inst, EV_RELEASE, contact_normal(st, inst, consts, i, cos_phase), ti.math.nan, ti.math.nan,
-                 events, accumulators, i)
+    return Transition(label=PENDING, start_kind=START_RELEASE, n_records=1, kind_0=EV_RELEASE)
 
 
 @ti.func
 def apply_transition(st: ti.template(), inst: ti.template(), what: ti.i32, consts: ti.types.ndarray(),
                      mappings: ti.types.ndarray(), histogram: ti.types.ndarray(), events: ti.types.ndarray(),
                      accumulators: ti.types.ndarray(), i: ti.i32):
-    """The transition rule of the event that ended the advance (one call site each)."""
+    """At the event ``what`` (END_*, or END_INITIAL): close the STICK mapping it ends, apply its
+    rule, enter contact if the rule joins the bodies, start the new mapping, record the events."""
     cos_phase = ti.cos(phase(st, inst))
-    if what == END_IMPACT:
-        impact(st, inst, cos_phase, consts, mappings, histogram, events, accumulators, i)
+    if what == END_ZERO_VELOCITY or what == END_SEPARATION:
+        close_stick_mapping(st, what, mappings, histogram, events, i, inst.record_periods)
+    tr = Transition()
+    if what == END_INITIAL:
+        tr = initial(st, inst, cos_phase, consts, i)
+    elif what == END_IMPACT:
+        tr = impact(st, inst, cos_phase, consts, i)
     elif what == END_SEPARATION:
-        separate(st, inst, mappings, histogram, events, accumulators, i)
+        tr = separate(st)
     elif what == END_ZERO_VELOCITY:
-        zero_velocity(st, inst, cos_phase, consts, mappings, histogram, events, accumulators, i)
-    elif what == END_RELEASE_UP or what == END_RELEASE_DOWN:
+        tr = zero_velocity(st)
+    else:
         direction = 1
         if what == END_RELEASE_DOWN:
             direction = -1
-        release(st, inst, direction, cos_phase, consts, mappings, histogram, events, accumulators, i)
+        tr = release(st, direction)
+    label = tr.label
+    if tr.contact != 0:
+        label = enter_contact(st, inst, tr.contact_y, cos_phase, consts, i)
+    start_mapping(st, inst, label, tr.start_kind, mappings, histogram, i)
+    for r in range(tr.n_records):  # one call site of record_event
+        kind = tr.kind_0
+        if r == 1:
+            kind = tr.kind_1
+        normal = 0.0
+        y1 = st.y1
+        y2 = st.y2
+        if kind == EV_IMPACT:
+            y1 = tr.y1_post
+            y2 = tr.y2_post
+        elif kind != EV_SEPARATION:
+            normal = contact_normal(st, inst, consts, i, cos_phase)
+        record_event(st, inst, kind, normal, y1, y2, tr.y1_pre, tr.y2_pre, events, accumulators, i)
 
 
 @ti.func
@@ -269,34 +332,6 @@ def check_divergence(st: ti.template(), inst: ti.template()):
 
 
 # ------------------------------------------------------------------ the run of one instance
-@ti.func
-def start(st: ti.template(), inst: ti.template(), consts: ti.types.ndarray(), mappings: ti.types.ndarray(),
-          histogram: ti.types.ndarray(), i: ti.i32):
-    """Read the initial state: contact (STICK/STUCK) or FREE; an initial impact is left
-    pending for the main loop's first iteration (its one call site of :func:`impact`)."""
-    st.x1 = consts[i, I["x1_0"]]
-    st.y1 = consts[i, I["y1_0"]]
-    st.x2 = consts[i, I["x2_0"]]
-    st.y2 = consts[i, I["y2_0"]]
-    initial_mode = ti.cast(consts[i, I["initial_mode"]], ti.i32)  # layout.INITIAL_MODE_CODES
-    in_contact = ti.abs(st.x1 - st.x2) <= consts[i, I["contact_tol"]]
-    if initial_mode == 2 or (initial_mode == 0 and in_contact):
-        st.x2 = st.x1
-    m1 = consts[i, I["m1"]]
-    m2 = consts[i, I["m2"]]
-    common = (m1 * st.y1 + 2.0 * m2 * st.y2) / (m1 + 2.0 * m2)
-    cos_phase = ti.cos(phase(st, inst))
-    sticks = separation_of(inst, st.x1, common, cos_phase) < 0.0
-    if initial_mode == 2 or (initial_mode == 0 and in_contact and ti.abs(st.y1 - st.y2) < inst.tol_v and sticks):
-        enter_contact(st, inst, common, START_INITIAL, cos_phase, consts, mappings, histogram, i)
-    else:
-        st.mode = FREE
-        st.direction = 0
-        start_mapping(st, inst, 4, START_INITIAL, mappings, histogram, i)
-        if initial_mode == 0 and in_contact and (st.y1 - st.y2) <= -inst.tol_v:
-            st.pending = END_IMPACT  # z = 0, v < 0 at t0: the impact happens first
-
-
 @ti.func
 def record_strobe(st: ti.template(), n: ti.i32, strobe_mode: ti.types.ndarray(), strobe_state: ti.types.ndarray(),
                   i: ti.i32):
@@ -349,7 +384,7 @@ def begin(inst: ti.template(), accumulators: ti.types.ndarray(), extremes: ti.ty
     extremes[i, 2] = 1e300
     extremes[i, 3] = -1e300
     return InstanceState(mode=FREE, running=1, window_label=-1, window_mapping=-1, cur_label=PENDING,
-                         cur_start=START_INITIAL, cur_period=-1, pending=END_NONE)
+                         cur_start=START_INITIAL, cur_period=-1, pending=END_INITIAL)
 
 
 @ti.func
@@ -387,29 +422,26 @@ def integrate_instances(
     for i in range(n):
         inst = load_instance(consts, i, first_period, record_periods, max_events_per_period)
         st = begin(inst, accumulators, extremes, histogram, i)
-        start(st, inst, consts, mappings, histogram, i)
-        check_divergence(st, inst)
-        if st.diverged != 0:
-            st.running = 0
-        st.at_period_start = ti.cast(st.pending == END_NONE, ti.i32)
         while st.running != 0:
             if st.at_period_start != 0:
                 period_start(st, inst, strobe_mode, strobe_state, i)
             if st.running == 0:
                 break
             window = in_window(st, inst)
-            what = st.pending
+            what = st.pending  # the initial state and its impact come first
             st.pending = END_NONE
-            if what != END_NONE:
-                st.at_period_start = 1  # the initial impact is applied: period 0 begins
-            elif st.mode == STUCK:
-                what = advance_stuck(st, inst, consts, i, window, accumulators, extremes)
-            else:
-                what = advance_moving(st, inst, consts, i, window, accumulators, extremes)
+            setting_up = what != END_NONE
+            if what == END_NONE:
+                if st.mode == STUCK:
+                    what = advance_stuck(st, inst, consts, i, window, accumulators, extremes)
+                else:
+                    what = advance_moving(st, inst, consts, i, window, accumulators, extremes)
             if what != END_NONE:
                 apply_transition(st, inst, what, consts, mappings, histogram, events, accumulators, i)
             check_divergence(st, inst)
             if st.diverged != 0 or st.overflow != 0:
                 st.running = 0
+            if setting_up and st.pending == END_NONE:
+                st.at_period_start = 1  # the initial state is read: period 0 begins
             period_end(st, inst, strobe_mode, strobe_state, i)
         finish(st, mappings, histogram, events, flags, i, record_periods)
