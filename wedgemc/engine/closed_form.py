@@ -127,7 +127,10 @@ def expm1(x: ti.f64) -> ti.f64:
             result = -1.0
         else:
             result = (u - 1.0) * x / ti.log(u)  # Kahan's trick: exact to a few ulp
-    return result
+    # exp(x) < 1e-300 leaves exactly -1; the test is also needed because the CPU may flush
+    # a subnormal exp(x) (x < -708) to zero inside a real function, where the quotient
+    # above then gives -0 (found by tests/engine/test_twins.py).
+    return ti.select(x < -700.0, -1.0, result)
 
 
 @ti.func
