@@ -93,6 +93,74 @@ class InstanceState:
     cur_period: ti.i32  # window period index of its start (-1: before the window)
     cur_first_event: ti.i32  # its first event record (patched with its label when it closes)
 
+#: Fields of :class:`InstanceState` in the columns of the state buffers of a chunked run.
+REAL_STATE_FIELDS = ('x1', 'y1', 'x2', 'y2', 's')
+INT_STATE_FIELDS = ('j', 'mode', 'direction', 'events_this_period', 'closing', 'running', 'at_period_start',
+                    'pending', 'diverged', 'overflow', 'n_mappings', 'n_events', 'events_lost', 'window_mapping',
+                    'window_label', 'cur_label', 'cur_start', 'cur_direction', 'cur_period', 'cur_first_event')
+
+
+@ti.func
+def save_state(st: ti.template(), real: ti.types.ndarray(), ints: ti.types.ndarray(), i: ti.i32):
+    """Write the state to row ``i`` of the state buffers (exactly: f64 and i32 as they are)."""
+    real[i, 0] = st.x1
+    real[i, 1] = st.y1
+    real[i, 2] = st.x2
+    real[i, 3] = st.y2
+    real[i, 4] = st.s
+    ints[i, 0] = st.j
+    ints[i, 1] = st.mode
+    ints[i, 2] = st.direction
+    ints[i, 3] = st.events_this_period
+    ints[i, 4] = st.closing
+    ints[i, 5] = st.running
+    ints[i, 6] = st.at_period_start
+    ints[i, 7] = st.pending
+    ints[i, 8] = st.diverged
+    ints[i, 9] = st.overflow
+    ints[i, 10] = st.n_mappings
+    ints[i, 11] = st.n_events
+    ints[i, 12] = st.events_lost
+    ints[i, 13] = st.window_mapping
+    ints[i, 14] = st.window_label
+    ints[i, 15] = st.cur_label
+    ints[i, 16] = st.cur_start
+    ints[i, 17] = st.cur_direction
+    ints[i, 18] = st.cur_period
+    ints[i, 19] = st.cur_first_event
+
+
+@ti.func
+def load_state(real: ti.types.ndarray(), ints: ti.types.ndarray(), i: ti.i32) -> InstanceState:
+    """The state saved by :func:`save_state` in row ``i``."""
+    st = InstanceState()
+    st.x1 = real[i, 0]
+    st.y1 = real[i, 1]
+    st.x2 = real[i, 2]
+    st.y2 = real[i, 3]
+    st.s = real[i, 4]
+    st.j = ints[i, 0]
+    st.mode = ints[i, 1]
+    st.direction = ints[i, 2]
+    st.events_this_period = ints[i, 3]
+    st.closing = ints[i, 4]
+    st.running = ints[i, 5]
+    st.at_period_start = ints[i, 6]
+    st.pending = ints[i, 7]
+    st.diverged = ints[i, 8]
+    st.overflow = ints[i, 9]
+    st.n_mappings = ints[i, 10]
+    st.n_events = ints[i, 11]
+    st.events_lost = ints[i, 12]
+    st.window_mapping = ints[i, 13]
+    st.window_label = ints[i, 14]
+    st.cur_label = ints[i, 15]
+    st.cur_start = ints[i, 16]
+    st.cur_direction = ints[i, 17]
+    st.cur_period = ints[i, 18]
+    st.cur_first_event = ints[i, 19]
+    return st
+
 
 @ti.func
 def load_instance(consts: ti.types.ndarray(), i: ti.i32, first_period: ti.i32, record_periods: ti.i32,

@@ -8,6 +8,7 @@ in stages named like the reference's methods, over a typed per-instance state
 reference ``ReferenceIntegrator``  kernel stage
 ============================  ==============================================
 ``start``                     :func:`initial` (applied as the first transition)
+``integrate`` (the loop)      :func:`run_periods`
 ``integrate`` (loop head)     :func:`period_start`
 ``advance_free/_stick``       :func:`wedgemc.engine.advance.advance_moving`
 ``advance_stuck``             :func:`wedgemc.engine.advance.advance_stuck`
@@ -41,8 +42,11 @@ from wedgemc.engine.kernel_state import (  # noqa: F401  (codes and columns are 
     EV_SEPARATION, EV_ZERO_VELOCITY, EVENT_FIELDS, FLAG_DIVERGED, FLAG_EVENTS, FLAG_EVENTS_LOST, FLAG_MAPPINGS,
     FLAG_OVERFLOW, FLAG_WINDOW_LABEL, FREE, I, N_ACC, N_EVENT_FIELDS, N_FLAGS, PENDING, START_CAPTURE,
     START_IMPACT, START_INITIAL, START_RELEASE, START_SEPARATION, START_ZERO_VELOCITY, STICK, STUCK, Instance,
-    InstanceState, acceleration, in_window, load_instance, phase, separation_of, stick_label,
+    INT_STATE_FIELDS, REAL_STATE_FIELDS, InstanceState, acceleration, in_window, load_instance, load_state, phase,
+    save_state, separation_of, stick_label,
 )
+
+NEVER = 2**31 - 1  # a stop period no run reaches
 
 
 # ------------------------------------------------------------------ mappings and events
@@ -402,6 +406,40 @@ def finish(st: ti.template(), mappings: ti.types.ndarray(), histogram: ti.types.
     flags[i, FLAG_EVENTS_LOST] = st.events_lost
 
 
+@ti.func
+def run_periods(st: ti.template(), inst: ti.template(), stop_period: ti.i32, consts: ti.types.ndarray(),
+                strobe_mode: ti.types.ndarray(), strobe_state: ti.types.ndarray(), accumulators: ti.types.ndarray(),
+                extremes: ti.types.ndarray(), mappings: ti.types.ndarray(), histogram: ti.types.ndarray(),
+                events: ti.types.ndarray(), i: ti.i32):
+    """The reference's ``integrate`` loop: one advance and its transition per iteration, until
+    the run ends or period ``stop_period`` is about to begin (then ``st`` is a period-boundary
+    state that a later launch resumes)."""
+    while st.running != 0:
+        if st.at_period_start != 0:
+            if st.j >= stop_period:
+                break  # suspended at a period boundary: the state says where to go on
+            period_start(st, inst, strobe_mode, strobe_state, i)
+        if st.running == 0:
+            break
+        window = in_window(st, inst)
+        what = st.pending  # the initial state and its impact come first
+        st.pending = END_NONE
+        setting_up = what != END_NONE
+        if what == END_NONE:
+            if st.mode == STUCK:
+                what = advance_stuck(st, inst, consts, i, window, accumulators, extremes)
+            else:
+                what = advance_moving(st, inst, consts, i, window, accumulators, extremes)
+        if what != END_NONE:
+            apply_transition(st, inst, what, consts, mappings, histogram, events, accumulators, i)
+        check_divergence(st, inst)
+        if st.diverged != 0 or st.overflow != 0:
+            st.running = 0
+        if setting_up and st.pending == END_NONE:
+            st.at_period_start = 1  # the initial state is read: period 0 begins
+        period_end(st, inst, strobe_mode, strobe_state, i)
+
+
 @ti.kernel
 def integrate_instances(
     n: ti.i32,
@@ -422,26 +460,51 @@ def integrate_instances(
     for i in range(n):
         inst = load_instance(consts, i, first_period, record_periods, max_events_per_period)
         st = begin(inst, accumulators, extremes, histogram, i)
-        while st.running != 0:
-            if st.at_period_start != 0:
-                period_start(st, inst, strobe_mode, strobe_state, i)
-            if st.running == 0:
-                break
-            window = in_window(st, inst)
-            what = st.pending  # the initial state and its impact come first
-            st.pending = END_NONE
-            setting_up = what != END_NONE
-            if what == END_NONE:
-                if st.mode == STUCK:
-                    what = advance_stuck(st, inst, consts, i, window, accumulators, extremes)
-                else:
-                    what = advance_moving(st, inst, consts, i, window, accumulators, extremes)
-            if what != END_NONE:
-                apply_transition(st, inst, what, consts, mappings, histogram, events, accumulators, i)
-            check_divergence(st, inst)
-            if st.diverged != 0 or st.overflow != 0:
-                st.running = 0
-            if setting_up and st.pending == END_NONE:
-                st.at_period_start = 1  # the initial state is read: period 0 begins
-            period_end(st, inst, strobe_mode, strobe_state, i)
+        run_periods(st, inst, NEVER, consts, strobe_mode, strobe_state, accumulators, extremes, mappings,
+                    histogram, events, i)
         finish(st, mappings, histogram, events, flags, i, record_periods)
+
+
+@ti.kernel
+def integrate_chunk(
+    n: ti.i32,
+    first_period: ti.i32,
+    record_periods: ti.i32,
+    max_events_per_period: ti.i32,
+    start_period: ti.i32,
+    periods: ti.i32,
+    real_state: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    int_state: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    consts: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    strobe_mode: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    strobe_state: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    accumulators: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    extremes: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    flags: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    mappings: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    histogram: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    events: ti.types.ndarray(dtype=ti.f64, ndim=3),
+):
+    """Forcing periods ``start_period`` .. ``start_period + periods - 1`` of instances 0..n-1.
+
+    Same outputs as :func:`integrate_instances`, bit for bit, however the run is cut: the
+    first chunk (``start_period == 0``) starts every instance, later ones resume the state
+    saved in ``real_state``/``int_state`` (columns ``REAL_STATE_FIELDS``/``INT_STATE_FIELDS``)
+    of the same rows, with the output arrays of the earlier chunks. An instance whose run
+    ended has ``int_state[i, INT_STATE_FIELDS.index("running")] == 0`` and its flags set;
+    later chunks leave it alone. Rows may be reordered (compacted) between chunks together
+    with every array.
+    """
+    for i in range(n):
+        inst = load_instance(consts, i, first_period, record_periods, max_events_per_period)
+        st = InstanceState()
+        if start_period == 0:
+            st = begin(inst, accumulators, extremes, histogram, i)
+        else:
+            st = load_state(real_state, int_state, i)
+        if st.running != 0:
+            run_periods(st, inst, start_period + periods, consts, strobe_mode, strobe_state, accumulators, extremes,
+                        mappings, histogram, events, i)
+            if st.running == 0:
+                finish(st, mappings, histogram, events, flags, i, record_periods)
+            save_state(st, real_state, int_state, i)
