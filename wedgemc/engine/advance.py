@@ -20,7 +20,8 @@ from wedgemc.engine.closed_form import (
 )
 from wedgemc.engine.events import NO_ROOT, find_root, first_downward_crossing, next_cosine_crossing
 from wedgemc.engine.kernel_state import (
-    ACC_STICK, ACC_STUCK, ACC_WORK_DOWN, ACC_WORK_UP, CB, END_IMPACT, END_NONE, END_RELEASE_DOWN, END_RELEASE_UP, END_SEPARATION, END_ZERO_VELOCITY, FREE, I, PB,
+    ACC_STICK, ACC_STUCK, ACC_WORK_DOWN, ACC_WORK_UP, CB, END_IMPACT, END_NONE, END_RELEASE_DOWN, END_RELEASE_UP,
+    END_SEPARATION, END_ZERO_VELOCITY, FREE, I, PB,
     accel, acceleration, jerk_of, observe, phase, separation_of, separation_rate,
 )
 

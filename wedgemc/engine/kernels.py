@@ -4,27 +4,27 @@ It is the reference integrator's algorithm (``wedgemc.reference.integrator``) in
 in stages named like the reference's methods, over a typed per-instance state
 (:class:`~wedgemc.engine.kernel_state.InstanceState`, passed by reference):
 
-============================  ==============================================
-reference ``ReferenceIntegrator``  kernel stage
-============================  ==============================================
-``start``                     :func:`initial` (applied as the first transition)
-``integrate`` (the loop)      :func:`run_periods`
-``integrate`` (loop head)     :func:`period_start`
-``advance_free/_stick``       :func:`wedgemc.engine.advance.advance_moving`
-``advance_stuck``             :func:`wedgemc.engine.advance.advance_stuck`
-``impact``                    :func:`impact`
-``enter_contact``             :func:`enter_contact` (after capture, zero velocity, initial)
-``separate``                  :func:`separate`
-``zero_velocity``             :func:`zero_velocity`
-``release``                   :func:`release`
-``start_mapping``             :func:`start_mapping`
-``close_stick_mapping``       :func:`close_stick_mapping`
-``record_event``              :func:`record_event`
-``check_divergence``          :func:`check_divergence`
-``integrate`` (period end)    :func:`period_end`
-(the rule dispatch)           :func:`apply_transition`
-``resolve_pending_labels``    :func:`finish`
-============================  ==============================================
+==========================  =============================================================
+``ReferenceIntegrator``     kernel stage
+==========================  =============================================================
+``start``                   :func:`initial` (applied as the first transition)
+``integrate`` (the loop)    :func:`run_periods`
+``integrate`` (loop head)   :func:`period_start`
+``advance_free/_stick``     :func:`wedgemc.engine.advance.advance_moving`
+``advance_stuck``           :func:`wedgemc.engine.advance.advance_stuck`
+``impact``                  :func:`impact`
+``enter_contact``           :func:`enter_contact` (after capture, zero velocity, initial)
+``separate``                :func:`separate`
+``zero_velocity``           :func:`zero_velocity`
+``release``                 :func:`release`
+``start_mapping``           :func:`start_mapping`
+``close_stick_mapping``     :func:`close_stick_mapping`
+``record_event``            :func:`record_event`
+``check_divergence``        :func:`check_divergence`
+``integrate`` (period end)  :func:`period_end`
+(the calls in the rules)    :func:`apply_transition`
+``resolve_pending_labels``  :func:`finish`
+==========================  =============================================================
 
 Two things differ, for speed, without changing any result beyond round-off: the grid
 scan moves by exact one-step propagators (see :mod:`wedgemc.engine.advance`), and the
@@ -36,9 +36,10 @@ an exhausted event budget are flags.
 import taichi as ti
 
 from wedgemc.engine.advance import advance_moving, advance_stuck
-from wedgemc.engine.kernel_state import (  # noqa: F401  (codes and columns are part of this module's face)
-    ACC_IMPACTS, ACC_STICK, ACC_STUCK, ACC_WORK_DOWN, ACC_WORK_UP, CB, CLOSING_PERIODS, END_IMPACT, END_INITIAL, END_NONE,
-    END_RELEASE_DOWN, END_RELEASE_UP, END_SEPARATION, END_ZERO_VELOCITY, EV_CAPTURE, EV_IMPACT, EV_RELEASE,
+# Codes and columns are part of this module's face (consumers read them as kernels.X).
+from wedgemc.engine.kernel_state import (  # noqa: F401
+    ACC_IMPACTS, ACC_STICK, ACC_STUCK, ACC_WORK_DOWN, ACC_WORK_UP, CB, CLOSING_PERIODS, END_IMPACT, END_INITIAL,
+    END_NONE, END_RELEASE_DOWN, END_RELEASE_UP, END_SEPARATION, END_ZERO_VELOCITY, EV_CAPTURE, EV_IMPACT, EV_RELEASE,
     EV_SEPARATION, EV_ZERO_VELOCITY, EVENT_FIELDS, FLAG_DIVERGED, FLAG_EVENTS, FLAG_EVENTS_LOST, FLAG_MAPPINGS,
     FLAG_OVERFLOW, FLAG_WINDOW_LABEL, FREE, I, N_ACC, N_EVENT_FIELDS, N_FLAGS, PENDING, START_CAPTURE,
     START_IMPACT, START_INITIAL, START_RELEASE, START_SEPARATION, START_ZERO_VELOCITY, STICK, STUCK, Instance,
