@@ -23,9 +23,7 @@ KNOWN_UPWARD: set[tuple[str, str]] = set()
 KNOWN_CYCLES: set[tuple[str, ...]] = set()
 MAX_FUNCTION_LINES = 150
 #: Functions allowed to be longer, by (module path, name).
-LONG_FUNCTIONS = {
-    ("engine/kernels.py", "integrate_instances"),  # staged by the kernel refactor
-}
+LONG_FUNCTIONS: set[tuple[str, str]] = set()
 
 
 def module_name(path: Path) -> str:

@@ -19,7 +19,7 @@ __all__ = [
     "StartKind", "WindowRecords", "mapping_label", "mapping_period", "pack_mapping",
 ]
 
-#: Mapping labels 0..7 (README, *Model conventions*); a mapping's label is one of these.
+#: Mapping labels 0..7 (README, *Mapping labels*); a mapping's label is one of these.
 MAPPING_LABELS: tuple[int, ...] = tuple(range(8))
 N_LABELS = len(MAPPING_LABELS)
 #: Label of a STICK mapping whose end (and so its label) is not known yet, in Python records.
