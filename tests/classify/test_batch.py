@@ -73,9 +73,10 @@ def test_classify_batch_uses_the_batch_path():
     periods = 2.0 * np.pi / prepared["Omega"].to_numpy(float)
     for row in range(records.n):
         expected = classify_row(records, row, 16, records.mappings.shape[1], float(periods[row]), classify)
-        for key in columns:
-            if key != "self_locking":
-                assert same_value(columns[key][row], expected[key]), (row, key)
+        # The settling columns (transient_used, contraction, status_reason) are added by the
+        # engine after classification; the classifier's own columns must agree.
+        for key in set(columns) & set(expected) - {"self_locking"}:
+            assert same_value(columns[key][row], expected[key]), (row, key)
 
 
 def periodic_state(n_rows: int, R: int, p: int, rng) -> np.ndarray:

@@ -40,7 +40,7 @@ def test_refined_study_columns(tmp_path):
 def test_refinement_starts_from_the_configured_initial_mode(tmp_path, monkeypatch):
     """`[initial] mode = "stick"` reaches the refinement step too: every refined instance is
     integrated from the forced stick start, as the engine integrated it."""
-    from wedgemc.orbits import commands
+    from wedgemc.simulation import refinement as commands
 
     seen = []
     real = commands.refine_instance
