@@ -27,7 +27,7 @@ from wedgemc.classify.attractors import (
     _ABSOLUTE_FLOOR, _RELATIVE_FLOOR, INSTANCE_COLUMNS, NO_MOTION_STRUCTURE, STUCK_LABEL,
 )
 from wedgemc.classify.words import canonical_structure, label_histogram, structure_family
-from wedgemc.contract.records import PACK_BASE, Accumulator, Extreme, KernelFlag
+from wedgemc.contract.records import PACK_BASE, Accumulator, Extreme, KernelFlag, MappingLabel
 from wedgemc.contract.status import Mode, Status
 
 __all__ = ["BATCH_COLUMNS", "classify_records"]
@@ -265,7 +265,7 @@ def classify_records(
 
     # no_motion needs "no window mapping in the ring": only STUCK-at-start rows look.
     maybe_stuck = np.flatnonzero(
-        undecided & (mode[:, 0] == int(Mode.STUCK)) & complete & (window_label == 0)
+        undecided & (mode[:, 0] == int(Mode.STUCK)) & complete & (window_label == MappingLabel.STUCK)
     )
     if maybe_stuck.size:
         packed, valid = _time_ordered_ring(mappings[maybe_stuck], count[maybe_stuck])
@@ -292,7 +292,7 @@ def classify_records(
     # Words of the periodic rows: labels of the ring mappings starting in the last ``p``
     # forcing periods, in time order (attractors._periodic_word).
     periodic = np.flatnonzero(status == int(Status.PERIODIC))
-    stuck_prone = histogram[:, 0] > 0
+    stuck_prone = histogram[:, MappingLabel.STUCK] > 0
     stuck_prone[status == int(Status.NO_MOTION)] = True
     words: list[tuple[int, ...]] = [()] * n
     n_stat = np.full(n, R, np.int64)

@@ -11,7 +11,7 @@ import numpy as np
 from wedgemc.classify.attractors import classify_instance
 from wedgemc.classify.words import label_histogram
 from wedgemc.contract.records import (
-    Accumulator, Extreme, KernelFlag, N_LABELS, WindowRecords, mapping_label, mapping_period,
+    Accumulator, Extreme, KernelFlag, MappingLabel, N_LABELS, WindowRecords, mapping_label, mapping_period,
 )
 from wedgemc.contract.settings import ClassifySettings
 from wedgemc.contract.status import Mode, Status
@@ -61,7 +61,7 @@ def classify_row(records: WindowRecords, row: int, record_periods: int, capacity
         # The histogram of all window mappings comes from the engine's counters, which,
         # unlike the mapping ring, never forget.
         summary["structure"] = label_histogram(np.repeat(np.arange(N_LABELS), counts))
-        summary["stuck_prone"] = bool(counts[0] > 0)
+        summary["stuck_prone"] = bool(counts[MappingLabel.STUCK] > 0)
     elif summary["status"] == Status.PERIODIC.label and not _word_complete(starts, complete, summary, record_periods):
         summary.update(status=Status.UNCONVERGED.label, period=0, structure_family=Status.UNCONVERGED.label,
                        structure=label_histogram(np.repeat(np.arange(N_LABELS), counts)), word=())

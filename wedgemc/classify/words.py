@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from wedgemc.contract.records import MappingLabel
+
 __all__ = [
     "CAPTURE_LABELS",
     "IMPACT_LABEL",
@@ -30,9 +32,11 @@ __all__ = [
 ]
 
 #: Label of a FREE mapping from impact to impact; its runs are the chatter runs.
-IMPACT_LABEL = 5
+IMPACT_LABEL = int(MappingLabel.FREE_AFTER_IMPACT)
 #: Labels that can start at a capture (README, *Statuses and structures*): stuck 0, up 1 or 3, down 6 or 7.
-CAPTURE_LABELS = frozenset({0, 1, 3, 6, 7})
+CAPTURE_LABELS = frozenset(int(label) for label in (
+    MappingLabel.STUCK, MappingLabel.STICK_UP, MappingLabel.STICK_UP_SEPARATING,
+    MappingLabel.STICK_DOWN_AFTER_CAPTURE, MappingLabel.STICK_DOWN_SEPARATING))
 
 # Below this length the quadratic "compare every rotation" search runs in C (bytes
 # comparisons) and beats the linear but interpreted algorithm.

@@ -13,14 +13,47 @@ from enum import IntEnum
 
 import numpy as np
 
+from wedgemc.contract.status import Mode
+
 __all__ = [
     "Accumulator", "EVENT_FIELDS", "EventField", "Extreme", "KERNEL_LABEL_PENDING", "KernelFlag", "LABEL_PENDING",
-    "MAPPING_LABELS", "N_ACCUMULATORS", "N_EVENT_FIELDS", "N_EXTREMES", "N_FLAGS", "N_LABELS", "PACK_BASE",
+    "MAPPING_LABELS", "MappingLabel", "N_ACCUMULATORS", "N_EVENT_FIELDS", "N_EXTREMES", "N_FLAGS", "N_LABELS", "PACK_BASE",
     "StartKind", "WindowRecords", "mapping_label", "mapping_period", "pack_mapping",
 ]
 
-#: Mapping labels 0..7 (README, *Mapping labels*); a mapping's label is one of these.
-MAPPING_LABELS: tuple[int, ...] = tuple(range(8))
+class MappingLabel(IntEnum):
+    """Label of a mapping, the motion between two consecutive events (README, *Mapping labels*).
+
+    The values are the labels of the structure notation (``P_{65^n 43}``) and of the kernel's
+    records; the dissertation's names are P0 .. P6 (7 is not named there).
+    """
+
+    STUCK = 0                     #: STUCK, from a stuck onset to the release or separation (P0)
+    STICK_UP = 1                  #: STICK moving up, ending at zero velocity (P1)
+    STICK_DOWN = 2                #: STICK moving down from zero velocity or release, ending at zero velocity (P2)
+    STICK_UP_SEPARATING = 3       #: STICK moving up, ending at separation (P3)
+    FREE_AFTER_SEPARATION = 4     #: FREE from a separation (or a non-impact initial state) to the first impact (P4)
+    FREE_AFTER_IMPACT = 5         #: FREE from an impact to the next impact, the chatter mapping (P5)
+    STICK_DOWN_AFTER_CAPTURE = 6  #: STICK moving down from a capture, ending at zero velocity (P6)
+    STICK_DOWN_SEPARATING = 7     #: STICK moving down, ending at separation (any start)
+
+    @property
+    def mode(self) -> Mode:
+        """Contact mode of the mapping."""
+        if self is MappingLabel.STUCK:
+            return Mode.STUCK
+        return Mode.FREE if self in (MappingLabel.FREE_AFTER_SEPARATION, MappingLabel.FREE_AFTER_IMPACT) else Mode.STICK
+
+    @property
+    def direction(self) -> int:
+        """Direction of the wedge motion of a STICK mapping (+1 up, -1 down); 0 otherwise."""
+        if self.mode != Mode.STICK:
+            return 0
+        return +1 if self in (MappingLabel.STICK_UP, MappingLabel.STICK_UP_SEPARATING) else -1
+
+
+#: Mapping labels 0..7 as plain ints; a mapping's label is one of these.
+MAPPING_LABELS: tuple[int, ...] = tuple(int(label) for label in MappingLabel)
 N_LABELS = len(MAPPING_LABELS)
 #: Label of a STICK mapping whose end (and so its label) is not known yet, in Python records.
 LABEL_PENDING = -1

@@ -11,26 +11,37 @@ restores. Stages receive the state as ``ti.template()`` (passed by reference).
 
 import taichi as ti
 
+from wedgemc.contract import records as R
+from wedgemc.contract.status import EventKind, Mode
+from wedgemc.contract.tolerances import CLOSING_PERIODS  # noqa: F401 (part of the kernel's face)
 from wedgemc.engine import layout as L
 
-FREE, STICK, STUCK = 0, 1, 2
-PENDING = 15  # label of a STICK mapping whose end is not known yet
-# Event kinds (wedgemc.contract.status.EventKind).
-EV_IMPACT, EV_CAPTURE, EV_ZERO_VELOCITY, EV_RELEASE, EV_SEPARATION = 0, 1, 2, 3, 4
-# What ends an advance (the transition to apply at the current time).
+# The contract's codes and record columns as plain ints (Taichi folds them into the kernel as
+# compile-time constants; written once, in wedgemc.contract).
+FREE, STICK, STUCK = int(Mode.FREE), int(Mode.STICK), int(Mode.STUCK)
+PENDING = R.KERNEL_LABEL_PENDING  # label of a STICK mapping whose end is not known yet
+EV_IMPACT, EV_CAPTURE, EV_ZERO_VELOCITY, EV_RELEASE, EV_SEPARATION = (
+    int(EventKind.IMPACT), int(EventKind.CAPTURE), int(EventKind.ZERO_VELOCITY), int(EventKind.RELEASE),
+    int(EventKind.SEPARATION))
+START_INITIAL, START_IMPACT, START_CAPTURE, START_SEPARATION, START_ZERO_VELOCITY, START_RELEASE = (
+    int(R.StartKind.INITIAL), int(R.StartKind.IMPACT), int(R.StartKind.CAPTURE), int(R.StartKind.SEPARATION),
+    int(R.StartKind.ZERO_VELOCITY), int(R.StartKind.RELEASE))
+# Columns of the flag output.
+FLAG_DIVERGED, FLAG_OVERFLOW, FLAG_WINDOW_LABEL, FLAG_MAPPINGS, FLAG_EVENTS, FLAG_EVENTS_LOST = (
+    int(R.KernelFlag.DIVERGED), int(R.KernelFlag.OVERFLOW), int(R.KernelFlag.WINDOW_LABEL),
+    int(R.KernelFlag.MAPPINGS), int(R.KernelFlag.EVENTS), int(R.KernelFlag.EVENTS_LOST))
+N_FLAGS = R.N_FLAGS
+# Columns of the per-period accumulators.
+ACC_STUCK, ACC_STICK, ACC_IMPACTS, ACC_WORK_UP, ACC_WORK_DOWN = (
+    int(R.Accumulator.STUCK), int(R.Accumulator.STICK), int(R.Accumulator.IMPACTS), int(R.Accumulator.WORK_UP),
+    int(R.Accumulator.WORK_DOWN))
+N_ACC = R.N_ACCUMULATORS
+# Columns of an event record.
+EVENT_FIELDS = R.EVENT_FIELDS
+N_EVENT_FIELDS = R.N_EVENT_FIELDS
+# What ends an advance (the transition to apply at the current time); the kernel's own codes.
 END_NONE, END_IMPACT, END_ZERO_VELOCITY, END_SEPARATION, END_RELEASE_UP, END_RELEASE_DOWN = 0, 1, 2, 3, 4, 5
 END_INITIAL = 6  # the run's first transition: the initial state is read
-START_INITIAL, START_IMPACT, START_CAPTURE, START_SEPARATION, START_ZERO_VELOCITY, START_RELEASE = 0, 1, 2, 3, 4, 5
-CLOSING_PERIODS = 2  # as wedgemc.reference.integrator.CLOSING_PERIODS
-# Columns of the flag output.
-FLAG_DIVERGED, FLAG_OVERFLOW, FLAG_WINDOW_LABEL, FLAG_MAPPINGS, FLAG_EVENTS, FLAG_EVENTS_LOST = 0, 1, 2, 3, 4, 5
-N_FLAGS = 6
-# Columns of the per-period accumulators.
-ACC_STUCK, ACC_STICK, ACC_IMPACTS, ACC_WORK_UP, ACC_WORK_DOWN = 0, 1, 2, 3, 4
-N_ACC = 5
-# Columns of an event record.
-EVENT_FIELDS = ("t", "kind", "label", "x1", "y1", "x2", "y2", "N", "y1_pre", "y2_pre", "period")
-N_EVENT_FIELDS = len(EVENT_FIELDS)
 
 I = L.INDEX
 CB = L.COEFFICIENT_BASE

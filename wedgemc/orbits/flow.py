@@ -35,6 +35,7 @@ from wedgemc.model.initial import InitialState
 from wedgemc.model.params import Parameters
 from wedgemc.reference.integrator import CLOSING_PERIODS, ReferenceIntegrator
 from wedgemc.reference.records import LABEL_PENDING, EventRecord
+from wedgemc.contract.records import MAPPING_LABELS, MappingLabel
 from wedgemc.contract.settings import IntegrateSettings
 from wedgemc.contract.status import EventKind, Mode
 
@@ -54,14 +55,9 @@ def label_mode(label: int) -> tuple[Mode, int]:
 
     0 is STUCK; 1 and 3 are STICK moving up; 2, 6 and 7 STICK moving down; 4 and 5 FREE.
     """
-    if label == 0:
-        return Mode.STUCK, 0
-    if label in (1, 3):
-        return Mode.STICK, +1
-    if label in (2, 6, 7):
-        return Mode.STICK, -1
-    if label in (4, 5):
-        return Mode.FREE, 0
+    if label in MAPPING_LABELS:
+        mapping = MappingLabel(label)
+        return mapping.mode, mapping.direction
     raise ValueError(f"`label` = {label!r} is not allowed: expected a mapping label 0..7.")
 
 

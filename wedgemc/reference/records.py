@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wedgemc.model.params import Parameters
-from wedgemc.contract.records import LABEL_PENDING
+from wedgemc.contract.records import LABEL_PENDING, MappingLabel
 from wedgemc.contract.settings import IntegrateSettings
 from wedgemc.contract.status import EventKind, Mode
 from wedgemc.reference.settling import SettlingOutcome
@@ -128,5 +128,5 @@ class ReferenceRun:
         return (
             int(self.strobe_mode[0]) == Mode.STUCK
             and len(self._window_mappings()) == 0
-            and self.label_at_window_start == 0
+            and self.label_at_window_start == MappingLabel.STUCK
         )

@@ -14,7 +14,7 @@ import pandas as pd
 
 from wedgemc.classify.records import classify_row, window_mappings
 from wedgemc.classify.verdict import settling_columns
-from wedgemc.contract.records import EventField, KernelFlag
+from wedgemc.contract.records import MAPPING_LABELS, EventField, KernelFlag, MappingLabel
 from wedgemc.engine.ensemble import TaichiEngine
 from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState
@@ -84,13 +84,11 @@ def events_frame(raw: np.ndarray, params: Parameters, initial: InitialState,
 
 
 def mode_after(label: int) -> tuple[Mode, int]:
-    """Mode and direction of the mapping with ``label`` (README, *Mapping labels*)."""
-    if label == 0:
-        return Mode.STUCK, 0
-    if label in (1, 3):
-        return Mode.STICK, 1
-    if label in (2, 6, 7):
-        return Mode.STICK, -1
+    """Mode and direction of the mapping with ``label`` (README, *Mapping labels*); FREE for a
+    label the kernel left pending."""
+    if label in MAPPING_LABELS:
+        mapping = MappingLabel(label)
+        return mapping.mode, mapping.direction
     return Mode.FREE, 0
 
 
