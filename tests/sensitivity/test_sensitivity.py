@@ -16,7 +16,7 @@ import pytest
 
 from tests.support import report_kit as kit
 from wedgemc.sensitivity import (
-    INDEX_COLUMNS, analyse_indices, read_sensitivity, regional_sensitivity,
+    INDEX_COLUMNS, analyse_indices, morris, read_sensitivity, regional, regional_sensitivity, salib_problem, sobol,
 )
 from wedgemc.study.config import parse_config
 from wedgemc.study.sampling import morris_design, sample_instances, saltelli_design, unit_samples
@@ -139,6 +139,21 @@ def test_regional_sensitivity_finds_the_separating_parameter():
     np.testing.assert_allclose(theta["stuck_prone_share"].to_numpy()[:5], 1.0)
     np.testing.assert_allclose(theta["stuck_prone_share"].to_numpy()[5:], 0.0)
     np.testing.assert_allclose(theta["low"].to_numpy(), np.linspace(0.3, 1.3, 11)[:-1])
+
+
+def test_every_method_module_has_the_same_face():
+    for module in (sobol, morris, regional):
+        assert callable(module.sample) and callable(module.analyze) and isinstance(module.NAME, str)
+    # Monte-Carlo filtering on its own: any random design, the study's random sampler.
+    config = parse_config({"study": {"name": "r", "seed": 3, "instances": 2000, "sampler": "random"},
+                           "vary": {"theta": {"low": 0.3, "high": 1.3}, "r2": {"low": 0.09, "high": 0.11}}})
+    design = regional.sample(3, 2, 2000)
+    np.testing.assert_array_equal(design, unit_samples(config, 0, 2000))
+    rows, profile = regional.analyze(salib_problem(["theta", "r2"]), design, design[:, 0] < 0.3, bins=5)
+    ks = {row["parameter"]: row["ks"] for row in rows}
+    assert ks["theta"] == pytest.approx(1.0) and ks["r2"] < 0.1
+    theta = profile[profile["parameter"] == "theta"]["stuck_prone_share"].to_numpy()
+    assert theta[0] == 1.0 and (theta[2:] == 0.0).all() and 0.0 < theta[1] < 1.0
 
 
 def test_theta_has_the_larger_total_index_in_a_real_study():

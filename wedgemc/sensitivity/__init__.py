@@ -1,9 +1,10 @@
 """Sensitivity analysis of a study's instance table (SALib indices, regional sensitivity).
 
-One module per SALib method with the same face, ``sample`` (the unit-cube design) and
-``analyze`` (index rows): :mod:`wedgemc.sensitivity.sobol`, :mod:`wedgemc.sensitivity.morris`;
-:mod:`wedgemc.sensitivity.outputs` dispatches on ``[sensitivity] method``, adds the regional
-(Monte-Carlo filtering) analysis and writes the files.
+One module per method with the same face, SALib's: ``sample`` (the unit-cube design) and
+``analyze`` (index rows): :mod:`wedgemc.sensitivity.sobol`, :mod:`wedgemc.sensitivity.morris`
+and :mod:`wedgemc.sensitivity.regional` (Monte-Carlo filtering of the stuck-prone indicator);
+:mod:`wedgemc.sensitivity.outputs` dispatches on ``[sensitivity] method``, runs the regional
+analysis on every sampled study and writes the files.
 """
 
 from wedgemc.sensitivity.outputs import (

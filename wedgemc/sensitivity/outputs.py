@@ -1,5 +1,6 @@
 """Global sensitivity of study outputs to the varied parameters (SALib) and regional
-sensitivity of the stuck-prone indicator (Monte-Carlo filtering).
+sensitivity of the stuck-prone indicator (Monte-Carlo filtering): the dispatcher over the
+methods' modules, and the files.
 
 ``[sensitivity]`` (README, *Commands*, `wedgemc report`) makes the study *be* the method's design: Saltelli's
 cross-sampled Sobol' design (``method = "sobol"``) or Morris trajectories (``"morris"``),
@@ -16,17 +17,9 @@ and analyses it:
   taken in the unit cube of the design, i.e. per whole range of each parameter (log range
   for loguniform), so the numbers of different parameters compare directly.
 
-Stuck-proneness is a 0/1 outcome, which variance-based indices describe poorly (a step in
-theta gives a large ST but says nothing about *where* the step is). Regional sensitivity
-answers that, on any sampled study (:func:`regional_sensitivity`): Hornberger and Spear's
-Monte-Carlo filtering splits the instances into stuck-prone and stuck-free and compares
-each parameter's distribution in the two groups with the two-sample Kolmogorov-Smirnov
-statistic (0: the parameter does not separate them; 1: complete separation), and a profile
-of the stuck-prone share per range of the parameter shows which ranges are stuck-prone.
-SALib's ``rsa`` function is *not* used for this: it bins the output (or a parameter) by
-percentiles and skips every bin whose output is constant, which for a 0/1 indicator is
-every bin of the output and every pure bin of a parameter, and its Cramér-von Mises
-statistic is not valid for the tied 0/1 values (checked with SALib 1.6).
+Regional sensitivity of the stuck-prone indicator (Monte-Carlo filtering, on any sampled
+study, with or without ``[sensitivity]``) is :mod:`wedgemc.sensitivity.regional`;
+:func:`regional_sensitivity` runs it on a study's table.
 
 Files (``sensitivity/``): ``indices.parquet``, one row per (``method``, ``output``,
 ``parameter``[, ``parameter_2``]) — the method's rows plus ``method = "rsa"`` rows of the
@@ -53,6 +46,8 @@ from wedgemc.contract.columns import REGIONAL, SENSITIVITY_INDICES, Column, anno
 from wedgemc.simulation.ensemble import INITIAL_COLUMNS
 from wedgemc.model.params import PARAMETER_NAMES
 from wedgemc.study.config import StudyConfig
+from wedgemc.sensitivity import regional
+from wedgemc.sensitivity.regional import REGIONAL_BINS
 from wedgemc.study.config_vary import VarySpec
 
 SENSITIVITY_DIR = "sensitivity"
@@ -61,10 +56,6 @@ REGIONAL_FILE = "regional.parquet"
 
 #: Confidence level of every bootstrap interval.
 CONF_LEVEL = 0.95
-#: Parameter ranges of a regional-sensitivity profile (a discrete axis with at most
-#: :data:`MAX_DISCRETE_VALUES` values gets one bin per value instead).
-REGIONAL_BINS = 10
-MAX_DISCRETE_VALUES = 60
 
 #: Columns of ``indices.parquet`` in order (NaN where a method does not define one).
 INDEX_COLUMNS = ("method", "output", "parameter", "parameter_2", "S1", "S1_conf", "ST", "ST_conf", "S2",
@@ -174,7 +165,7 @@ def regional_parameters(config: StudyConfig, table: pd.DataFrame) -> list[str]:
 def regional_sensitivity(table: pd.DataFrame, parameters: Sequence[str],
                          specs: Sequence[VarySpec] = (), bins: int = REGIONAL_BINS
                          ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Monte-Carlo filtering of the stuck-prone indicator (Hornberger and Spear, 1981).
+    """Regional sensitivity of the stuck-prone indicator (:func:`wedgemc.sensitivity.regional.analyze`).
 
     Parameters
     ----------
@@ -191,67 +182,15 @@ def regional_sensitivity(table: pd.DataFrame, parameters: Sequence[str],
     -------
     summary : pandas.DataFrame
         One row per parameter (:data:`INDEX_COLUMNS`, ``method = "rsa"``, ``output =
-        "stuck_prone"``): ``ks`` is the two-sample Kolmogorov-Smirnov distance between
-        the parameter's distribution over the stuck-prone and over the stuck-free
-        instances, ``ks_pvalue`` its p-value, ``n`` the instances, ``n_imputed`` 0.
+        "stuck_prone"``, ``ks``, ``ks_pvalue``, ``n``).
     profile : pandas.DataFrame
-        ``method`` (``"rsa"``), ``parameter``, ``bin``, ``low``, ``high``, ``centre``, ``count``,
-        ``stuck_prone_share``, and the parameter's ``ks`` / ``ks_pvalue`` on each row.
+        The profiles (``regional.parquet``).
     """
-    from scipy.stats import ks_2samp
-
-    by_name = {spec.name: spec for spec in specs}
-    prone = table["stuck_prone"].to_numpy(dtype=bool)
-    summary, profiles = [], []
-    for name in parameters:
-        x = table[name].to_numpy(dtype=float)
-        ok = np.isfinite(x)
-        a, b = x[ok & prone], x[ok & ~prone]
-        ks = pvalue = math.nan
-        if len(a) and len(b):
-            test = ks_2samp(a, b)
-            ks, pvalue = float(test.statistic), float(test.pvalue)
-        summary.append({"method": "rsa", "output": "stuck_prone", "parameter": name, "ks": ks,
-                        "ks_pvalue": pvalue, "n": int(ok.sum()), "n_imputed": 0,
-                        "output_std": float(np.std(prone[ok])) if ok.any() else math.nan})
-        profile = _profile(name, x[ok], prone[ok], by_name.get(name), bins)
-        profile["ks"], profile["ks_pvalue"] = ks, pvalue  # the profile file stands alone
-        profiles.append(profile)
-    return _tidy(summary), pd.concat(profiles, ignore_index=True) if profiles else _empty_profile()
-
-
-def _empty_profile() -> pd.DataFrame:
-    return pd.DataFrame({"method": pd.Series(dtype=object), "parameter": pd.Series(dtype=object),
-                         "bin": pd.Series(dtype=np.int32),
-                         **{c: pd.Series(dtype=float) for c in ("low", "high", "centre")},
-                         "count": pd.Series(dtype=np.int64),
-                         **{c: pd.Series(dtype=float) for c in ("stuck_prone_share", "ks", "ks_pvalue")}})
-
-
-def _profile(name: str, x: np.ndarray, prone: np.ndarray, spec: VarySpec | None, bins: int) -> pd.DataFrame:
-    values = np.unique(x)
-    if len(values) == 0:
-        return _empty_profile()
-    designed = spec is not None and (spec.dist == "choice" or spec.n is not None)
-    if len(values) <= bins or (designed and len(values) <= MAX_DISCRETE_VALUES):
-        # A discrete axis (choice, grid): one bin per value, centred on it.
-        index = np.searchsorted(values, x)
-        low = high = centre = values
-    else:
-        log = spec is not None and spec.dist == "loguniform"
-        lo, hi = (spec.low, spec.high) if spec is not None and spec.dist in ("uniform", "loguniform") \
-            else (float(values[0]), float(values[-1]))
-        edges = np.geomspace(lo, hi, bins + 1) if log else np.linspace(lo, hi, bins + 1)
-        index = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, bins - 1)
-        low, high = edges[:-1], edges[1:]
-        centre = np.sqrt(low * high) if log else 0.5 * (low + high)
-    count = np.bincount(index, minlength=len(low))
-    hits = np.bincount(index, weights=prone.astype(float), minlength=len(low))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        share = np.where(count > 0, hits / np.maximum(count, 1), np.nan)
-    return pd.DataFrame({"method": "rsa", "parameter": name, "bin": np.arange(len(low), dtype=np.int32),
-                         "low": low, "high": high, "centre": centre, "count": count.astype(np.int64),
-                         "stuck_prone_share": share})
+    names = list(parameters)
+    design = table[names].to_numpy(dtype=float) if names else np.empty((len(table), 0))
+    rows, profile = regional.analyze(salib_problem(names), design, table["stuck_prone"].to_numpy(dtype=bool),
+                                     specs=specs, bins=bins)
+    return _tidy(rows), profile
 
 
 # --------------------------------------------------------------------------- files
