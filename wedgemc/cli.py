@@ -1,4 +1,4 @@
-"""Command line: argument parsing, exit codes and printing — nothing else.
+"""Command line: argument parsing and dispatch to the commands' bodies (:mod:`wedgemc.commands`).
 
 Exit codes (README, *Commands*): 0 success, 2 bad config or arguments (the message names the
 key, the bad value and what is allowed), 1 runtime failure.
@@ -7,19 +7,27 @@ key, the bad value and what is allowed), 1 runtime failure.
 from __future__ import annotations
 
 import argparse
-import json
+import importlib
 import os
 import sys
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
+from wedgemc.commands import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK  # noqa: F401 (the exit codes, also here)
 from wedgemc.contract.version import __version__
 from wedgemc.errors import ConfigError, WedgemcError
 from wedgemc.simulation.engines import ENGINES
 
-EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
+#: Body of each command: (module, function taking the parsed arguments, returning the exit code).
+COMMANDS = {
+    "orbit": ("wedgemc.commands.orbit", "orbit_command"),
+    "study": ("wedgemc.commands.study", "study_command"),
+    "continue": ("wedgemc.commands.continuation", "continue_command"),
+    "bench": ("wedgemc.commands.bench", "bench_command"),
+    "report": ("wedgemc.commands.report", "report_command"),
+    "validate": ("wedgemc.commands.validate", "validate_command"),
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -120,10 +128,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_BAD_INPUT
-    handlers = {"bench": _bench, "orbit": _orbit, "study": _study, "continue": _continue, "report": _report,
-                "validate": _validate}
+    module, name = COMMANDS[args.command]
     try:
-        code = handlers[args.command](args)
+        # Imported here: a command loads only what it needs (Taichi, matplotlib, SALib are slow to import).
+        code = getattr(importlib.import_module(module), name)(args)
         sys.stdout.flush()  # here, so that a closed pipe is caught below and not at exit
         return code
     except BrokenPipeError:
@@ -144,13 +152,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_FAILURE
 
 
-def _set_overrides(args: argparse.Namespace) -> dict[str, Any]:
-    """``--set KEY=VALUE`` options as load_config overrides (a later one wins)."""
-    from wedgemc.study.config import parse_set_option
-
-    return dict(parse_set_option(text) for text in args.set)
-
-
 def _discard_stdout() -> None:
     """Point stdout at /dev/null, so that flushing it at exit raises no second BrokenPipeError."""
     try:
@@ -159,179 +160,6 @@ def _discard_stdout() -> None:
         os.close(devnull)
     except (OSError, ValueError):
         pass
-
-
-# --------------------------------------------------------------------- orbit
-def _orbit(args: argparse.Namespace) -> int:
-    from wedgemc.commands.orbit import run_orbit_command
-
-    if args.periods is not None and args.periods < 1:
-        raise ConfigError("--periods", args.periods, "an integer >= 1")
-    result, folder, files = run_orbit_command(
-        args.config, periods=args.periods, engine=args.engine, output=args.output,
-        figures=not args.no_figures, refine=args.refine, force=args.force, overrides=_set_overrides(args),
-    )
-    if args.json:
-        payload = result.to_json_dict()
-        payload["output"] = str(folder)
-        payload["files"] = [str(f) for f in files]
-        print(json.dumps(payload, indent=None))
-        return EXIT_OK
-    _print_orbit_summary(result, folder)
-    return EXIT_OK
-
-
-def _print_orbit_summary(result: Any, folder: Path) -> None:
-    s = result.summary
-    print(f"structure        {s['structure']}   (family {s['structure_family']})")
-    print(f"status           {s['status']}, period {s['period']}   [engine: {result.engine}]")
-    print(f"                 {s['status_reason']}")
-    print(f"impacts/period   {s['n_impacts']:.6g}")
-    print(f"stuck fraction   {s['stuck_fraction']:.6f}    stick fraction {s['stick_fraction']:.6f}"
-          f"    stuck-prone {s['stuck_prone']}    self-locking {s['self_locking']}")
-    print(f"friction work    up {s['friction_work_up']:.6g}   down {s['friction_work_down']:.6g}"
-          "   (per wedge, per forcing period)")
-    print(f"bolster x1       [{s['x1_min']:.6g}, {s['x1_max']:.6g}]    "
-          f"accel1 [{s['accel1_min']:.6g}, {s['accel1_max']:.6g}]")
-    if "refined" in result.extra:
-        from wedgemc.commands.continuation import format_refinement
-
-        for line in format_refinement(result.extra):
-            print(line)
-    events = result.last_period_events()
-    print(f"\nswitching events of the last period ({len(events)}):")
-    if len(events):
-        table = events[["t", "phase", "event", "label", "x1", "y1", "x2", "y2", "N"]]
-        print(table.to_string(index=False, float_format=lambda v: f"{v:.10g}"))
-    print(f"\nwritten to {folder}")
-
-
-# --------------------------------------------------------------------- study
-def _study(args: argparse.Namespace) -> int:
-    from wedgemc.study.config import load_config
-    from wedgemc.commands.study import run_study
-    from wedgemc.study.runner import StudyError, format_summary
-
-    backend = args.backend or ("dask" if args.scheduler else None)
-    # --backend local runs here: a scheduler address in the file does not apply then.
-    scheduler = "" if backend == "local" and args.scheduler is None else args.scheduler
-    # The flags win over --set; both are validated with the file, like the file.
-    config = load_config(args.config, overrides={**_set_overrides(args), "instances": args.instances,
-                                                 "arch": args.arch, "backend": backend, "scheduler": scheduler})
-    try:
-        with _StdoutToStderr(args.json):
-            summary = run_study(config, output=args.output, resume=args.resume, force=args.force,
-                                engine=args.engine, quiet=args.quiet)
-    except StudyError as error:
-        if error.summary is not None:
-            _print_study_summary(error.summary, args.json, format_summary)
-        print(f"wedgemc: error: {error}", file=sys.stderr)
-        return EXIT_FAILURE
-    _print_study_summary(summary, args.json, format_summary)
-    return EXIT_OK if summary.complete else EXIT_FAILURE
-
-
-def _print_study_summary(summary: Any, as_json: bool, formatter: Any) -> None:
-    if as_json:
-        print(json.dumps(summary.to_dict(), default=str))
-    else:
-        print(formatter(summary))
-
-
-class _StdoutToStderr:
-    """With --json, stdout carries only the JSON object: anything else written to it while
-    the study runs (Taichi's banner and C++ log lines, worker output) goes to stderr."""
-
-    def __init__(self, active: bool) -> None:
-        self.active = active
-        self.saved: int | None = None
-
-    def __enter__(self) -> None:
-        if not self.active:
-            return
-        sys.stdout.flush()
-        self.python = sys.stdout
-        sys.stdout = sys.stderr
-        try:
-            self.saved = os.dup(1)
-            os.dup2(2, 1)
-        except OSError:
-            self.saved = None
-
-    def __exit__(self, *exc: object) -> None:
-        if not self.active:
-            return
-        sys.stderr.flush()
-        if self.saved is not None:
-            os.dup2(self.saved, 1)
-            os.close(self.saved)
-        sys.stdout = self.python
-
-
-# ------------------------------------------------------------------ continue
-def _continue(args: argparse.Namespace) -> int:
-    from wedgemc.commands.continuation import continuation_json, format_continuation, run_continue_command
-
-    def progress(done: int, total: int) -> None:
-        if not args.quiet and not args.json and sys.stderr.isatty():
-            print(f"\rcontinuation: {done}/{total} parameter values", end="", file=sys.stderr, flush=True)
-
-    frame, folder, files = run_continue_command(args.config, parameter=args.parameter, output=args.output,
-                                                check=args.check, progress=progress,
-                                                overrides=_set_overrides(args))
-    if args.json:
-        print(continuation_json(frame, folder, files))
-    else:
-        for line in format_continuation(frame, folder):
-            print(line)
-    return EXIT_OK
-
-
-# ------------------------------------------------------------------ report
-def _report(args: argparse.Namespace) -> int:
-    from wedgemc.report.build import build_report
-
-    result = build_report(args.output_dir)
-    if args.json:
-        print(json.dumps(result.to_dict()))
-    elif not args.quiet:
-        print(f"report      {result.index}")
-        print(f"figures     {len(result.figures)}: " + ", ".join(p.name for p in result.figures))
-        for note in result.notes:
-            print(f"note        {note}")
-    return EXIT_OK
-
-
-# ------------------------------------------------------------------ validate
-def _validate(args: argparse.Namespace) -> int:
-    from wedgemc.study.config import load_config
-
-    config = load_config(args.config, overrides=_set_overrides(args))
-    if args.json:
-        print(json.dumps(config.resolved(), indent=2, default=str))
-        return EXIT_OK
-    # TOML comments, then the resolved config as TOML: the output is itself a valid config.
-    changed = "".join(f"\n# --set {text}" for text in args.set)
-    print(f"# {args.config}: valid{changed}\n# sha256 {config.sha256()} (what determines the results)\n")
-    print(config.to_toml(), end="")
-    return EXIT_OK
-
-
-# --------------------------------------------------------------------- bench
-def _bench(args: argparse.Namespace) -> int:
-    from wedgemc.bench.suite import DEFAULT_PERIODS, DEFAULT_SIZES, parse_periods, parse_sizes, run_benchmark
-    from wedgemc.bench.report import format_report, json_line
-
-    sizes = parse_sizes(args.sizes) if args.sizes else DEFAULT_SIZES
-    periods = parse_periods(args.periods) if args.periods else DEFAULT_PERIODS
-    if args.million is not None and args.million < 0:
-        raise ConfigError("--million", args.million, "an integer >= 0")
-    result = run_benchmark(arch=args.arch, sizes=sizes, periods=periods, quick=args.quick, million=args.million,
-                           progress=lambda line: print(line, file=sys.stderr, flush=True))
-    if not args.json:
-        print(format_report(result))
-    print(json_line(result), flush=True)
-    return EXIT_OK
 
 
 if __name__ == "__main__":  # pragma: no cover

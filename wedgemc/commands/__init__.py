@@ -1,1 +1,20 @@
-"""Bodies of the command-line commands (``wedgemc orbit``, ``wedgemc continue``), called by :mod:`wedgemc.cli`."""
+"""Bodies of the command-line commands, one module per command, called by :mod:`wedgemc.cli`.
+
+Each ``*_command(args)`` takes the parsed arguments of its command and returns the exit
+code (README, *Commands*): :data:`EXIT_OK` 0 success, :data:`EXIT_BAD_INPUT` 2 bad config or
+arguments, :data:`EXIT_FAILURE` 1 runtime failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def set_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """``--set KEY=VALUE`` options as load_config overrides (a later one wins)."""
+    from wedgemc.study.config import parse_set_option
+
+    return dict(parse_set_option(text) for text in args.set)

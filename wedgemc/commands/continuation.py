@@ -1,6 +1,7 @@
-"""Plain functions behind ``wedgemc orbit --refine`` and ``wedgemc continue CONFIG.toml``.
+"""Plain functions behind ``wedgemc orbit --refine`` and ``wedgemc continue CONFIG.toml``
+(the command's body is :func:`continue_command`).
 
-Wiring into the CLI (``wedgemc/cli.py``):
+How they fit together:
 
 * ``orbit --refine``: after ``run_orbit_command`` returns ``result``, call
   ``result.extra.update(refine_orbit(result))``; :meth:`OrbitResult.to_json_dict` then
@@ -18,14 +19,17 @@ Wiring into the CLI (``wedgemc/cli.py``):
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
+import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
+from wedgemc.commands import EXIT_OK, set_overrides
 from wedgemc.contract.atomic import atomic_replace
 from wedgemc.errors import ConfigError
 from wedgemc.model.params import PARAMETER_NAMES
@@ -35,7 +39,7 @@ from wedgemc.simulation.refinement import (  # noqa: F401  (re-exported: the CLI
     REFINE_FIELDS, finite_or_none, instance_columns, refine_fields, refine_instance, refine_orbit,
 )
 
-__all__ = ["REFINE_FIELDS", "continuation_json", "format_continuation", "format_refinement", "instance_columns",
+__all__ = ["REFINE_FIELDS", "continuation_json", "continue_command", "format_continuation", "format_refinement", "instance_columns",
            "refine_fields", "refine_instance", "refine_orbit", "run_continue_command"]
 
 def format_refinement(fields: dict[str, Any]) -> list[str]:
@@ -161,3 +165,20 @@ def continuation_json(frame: pd.DataFrame, folder: Path, files: list[Path]) -> s
         "output": str(folder), "files": [str(f) for f in files],
     }
     return json.dumps(payload)
+
+
+def continue_command(args: argparse.Namespace) -> int:
+    """``wedgemc continue``: :func:`run_continue_command` with a progress line on a terminal, then the table."""
+    def progress(done: int, total: int) -> None:
+        if not args.quiet and not args.json and sys.stderr.isatty():
+            print(f"\rcontinuation: {done}/{total} parameter values", end="", file=sys.stderr, flush=True)
+
+    frame, folder, files = run_continue_command(args.config, parameter=args.parameter, output=args.output,
+                                                check=args.check, progress=progress,
+                                                overrides=set_overrides(args))
+    if args.json:
+        print(continuation_json(frame, folder, files))
+    else:
+        for line in format_continuation(frame, folder):
+            print(line)
+    return EXIT_OK

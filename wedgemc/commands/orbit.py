@@ -13,6 +13,7 @@ wrote); ``force`` then replaces only the files listed in :data:`ORBIT_FILES`.
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 from collections.abc import Mapping
@@ -24,6 +25,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from wedgemc.atlas.shards import atomic_write, atomic_write_text
+from wedgemc.commands import EXIT_OK, set_overrides
 from wedgemc.contract.columns import ORBIT_EVENTS, ORBIT_TIMESERIES, annotate_table
 from wedgemc.simulation.api import simulate
 from wedgemc.simulation.engines import DEFAULT_ENGINE
@@ -126,3 +128,46 @@ def _write_parquet(frame: pd.DataFrame, path: Path, columns) -> Path:
 
 def _write_text(text: str, path: Path) -> Path:
     return atomic_write_text(path, text + "\n")
+
+
+def orbit_command(args: argparse.Namespace) -> int:
+    """``wedgemc orbit``: :func:`run_orbit_command`, then the summary (or one JSON object)."""
+    if args.periods is not None and args.periods < 1:
+        raise ConfigError("--periods", args.periods, "an integer >= 1")
+    result, folder, files = run_orbit_command(
+        args.config, periods=args.periods, engine=args.engine, output=args.output,
+        figures=not args.no_figures, refine=args.refine, force=args.force, overrides=set_overrides(args),
+    )
+    if args.json:
+        payload = result.to_json_dict()
+        payload["output"] = str(folder)
+        payload["files"] = [str(f) for f in files]
+        print(json.dumps(payload, indent=None))
+        return EXIT_OK
+    _print_orbit_summary(result, folder)
+    return EXIT_OK
+
+
+def _print_orbit_summary(result: OrbitResult, folder: Path) -> None:
+    s = result.summary
+    print(f"structure        {s['structure']}   (family {s['structure_family']})")
+    print(f"status           {s['status']}, period {s['period']}   [engine: {result.engine}]")
+    print(f"                 {s['status_reason']}")
+    print(f"impacts/period   {s['n_impacts']:.6g}")
+    print(f"stuck fraction   {s['stuck_fraction']:.6f}    stick fraction {s['stick_fraction']:.6f}"
+          f"    stuck-prone {s['stuck_prone']}    self-locking {s['self_locking']}")
+    print(f"friction work    up {s['friction_work_up']:.6g}   down {s['friction_work_down']:.6g}"
+          "   (per wedge, per forcing period)")
+    print(f"bolster x1       [{s['x1_min']:.6g}, {s['x1_max']:.6g}]    "
+          f"accel1 [{s['accel1_min']:.6g}, {s['accel1_max']:.6g}]")
+    if "refined" in result.extra:
+        from wedgemc.commands.continuation import format_refinement
+
+        for line in format_refinement(result.extra):
+            print(line)
+    events = result.last_period_events()
+    print(f"\nswitching events of the last period ({len(events)}):")
+    if len(events):
+        table = events[["t", "phase", "event", "label", "x1", "y1", "x2", "y2", "N"]]
+        print(table.to_string(index=False, float_format=lambda v: f"{v:.10g}"))
+    print(f"\nwritten to {folder}")

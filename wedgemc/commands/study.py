@@ -1,4 +1,4 @@
-"""``wedgemc study``: the study pipeline (:mod:`wedgemc.study.runner`), then its ``[report]``.
+"""``wedgemc study``: the study pipeline (:mod:`wedgemc.study.runner`), then its ``[report]``; the command's body.
 
 The report sits a layer above the study (it reads the study's files), so the command
 that runs both lives here; :func:`run_study` is also the public ``wedgemc.run_study``.
@@ -6,15 +6,21 @@ that runs both lives here; :func:`run_study` is also the public ``wedgemc.run_st
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
+import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
+from wedgemc.commands import EXIT_FAILURE, EXIT_OK, set_overrides
 from wedgemc.study import runner
 from wedgemc.study.config import StudyConfig, load_config
 from wedgemc.study.progress import ProgressArgument
 from wedgemc.study.runner import StudyError, StudySummary
 
-__all__ = ["run_study"]
+__all__ = ["run_study", "study_command"]
 
 
 def run_study(config: StudyConfig | str | Path, output: str | Path | None = None, resume: bool = False,
@@ -45,3 +51,61 @@ def _with_report(config: StudyConfig, summary: StudySummary) -> StudySummary:
 
     # ``seconds`` stays the study's own time: the throughput is the engine's, not the plotting's.
     return replace(summary, report=build_report(summary.output, config=config).index)
+
+
+def study_command(args: argparse.Namespace) -> int:
+    """``wedgemc study``: the flags over ``--set`` over the file, then :func:`run_study` and its summary."""
+    backend = args.backend or ("dask" if args.scheduler else None)
+    # --backend local runs here: a scheduler address in the file does not apply then.
+    scheduler = "" if backend == "local" and args.scheduler is None else args.scheduler
+    # The flags win over --set; both are validated with the file, like the file.
+    config = load_config(args.config, overrides={**set_overrides(args), "instances": args.instances,
+                                                 "arch": args.arch, "backend": backend, "scheduler": scheduler})
+    try:
+        with _StdoutToStderr(args.json):
+            summary = run_study(config, output=args.output, resume=args.resume, force=args.force,
+                                engine=args.engine, quiet=args.quiet)
+    except StudyError as error:
+        if error.summary is not None:
+            _print_study_summary(error.summary, args.json)
+        print(f"wedgemc: error: {error}", file=sys.stderr)
+        return EXIT_FAILURE
+    _print_study_summary(summary, args.json)
+    return EXIT_OK if summary.complete else EXIT_FAILURE
+
+
+def _print_study_summary(summary: Any, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(summary.to_dict(), default=str))
+    else:
+        print(runner.format_summary(summary))
+
+
+class _StdoutToStderr:
+    """With --json, stdout carries only the JSON object: anything else written to it while
+    the study runs (Taichi's banner and C++ log lines, worker output) goes to stderr."""
+
+    def __init__(self, active: bool) -> None:
+        self.active = active
+        self.saved: int | None = None
+
+    def __enter__(self) -> None:
+        if not self.active:
+            return
+        sys.stdout.flush()
+        self.python = sys.stdout
+        sys.stdout = sys.stderr
+        try:
+            self.saved = os.dup(1)
+            os.dup2(2, 1)
+        except OSError:
+            self.saved = None
+
+    def __exit__(self, *exc: object) -> None:
+        if not self.active:
+            return
+        sys.stderr.flush()
+        if self.saved is not None:
+            os.dup2(self.saved, 1)
+            os.close(self.saved)
+        sys.stdout = self.python

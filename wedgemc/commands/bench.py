@@ -1,0 +1,28 @@
+"""``wedgemc bench``: run the benchmark suite (:mod:`wedgemc.bench`) and print its report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from wedgemc.commands import EXIT_OK
+from wedgemc.errors import ConfigError
+
+__all__ = ["bench_command"]
+
+
+def bench_command(args: argparse.Namespace) -> int:
+    """Measure the engine at the sizes and periods asked for; the report, then one JSON line."""
+    from wedgemc.bench.report import format_report, json_line
+    from wedgemc.bench.suite import DEFAULT_PERIODS, DEFAULT_SIZES, parse_periods, parse_sizes, run_benchmark
+
+    sizes = parse_sizes(args.sizes) if args.sizes else DEFAULT_SIZES
+    periods = parse_periods(args.periods) if args.periods else DEFAULT_PERIODS
+    if args.million is not None and args.million < 0:
+        raise ConfigError("--million", args.million, "an integer >= 0")
+    result = run_benchmark(arch=args.arch, sizes=sizes, periods=periods, quick=args.quick, million=args.million,
+                           progress=lambda line: print(line, file=sys.stderr, flush=True))
+    if not args.json:
+        print(format_report(result))
+    print(json_line(result), flush=True)
+    return EXIT_OK
