@@ -50,20 +50,14 @@ def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
     pathlib.Path
         ``path``.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = temporary_name(path)
-    try:
+    def write_durably(temporary: Path) -> None:
         with temporary.open("wb") as stream:
             write(stream)
             stream.flush()
             os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
-    _fsync_directory(path.parent)
-    return path
+
+    path = Path(path)
+    return _write_then_rename(path, temporary_name(path), write_durably)
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
@@ -75,8 +69,13 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 def atomic_replace(path: str | Path, write: Callable[[Path], Any]) -> Path:
     """:func:`atomic_write` for writers that want a path (``write`` is called with a temporary one)."""
     path = Path(path)
+    # Keep the suffix: writers infer the format from it.
+    return _write_then_rename(path, Path(f"{temporary_name(path)}{path.suffix}"), write)
+
+
+def _write_then_rename(path: Path, temporary: Path, write: Callable[[Path], Any]) -> Path:
+    """``write(temporary)``, then rename it to ``path``; on any failure no temporary stays behind."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = Path(f"{temporary_name(path)}{path.suffix}")  # keep the suffix: writers infer the format
     try:
         write(temporary)
         os.replace(temporary, path)

@@ -118,6 +118,20 @@ def _layout(n: int) -> tuple[int, int]:
     return math.ceil(n / cols), cols
 
 
+def _panel_grid(axes: Sequence[AtlasAxis], single: tuple[float, float], margin: tuple[float, float]):
+    """Figure and shared-axes grid of a map: one panel, or one per slice of a third axis.
+
+    ``single`` is the figure size of one panel; with several, each is 3.3 x 2.9 inches plus
+    ``margin`` for the whole. Returns ``(fig, grid, panels, rows, cols)``.
+    """
+    panels = [None] if len(axes) == 2 else _slices(axes[2])
+    rows, cols = _layout(len(panels))
+    one = len(panels) == 1
+    fig = style.new_figure(single[0] if one else 3.3 * cols + margin[0], single[1] if one else 2.9 * rows + margin[1])
+    grid = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)).ravel()
+    return fig, grid, panels, rows, cols
+
+
 def _finish_panels(grid, n: int, rows: int, cols: int) -> None:
     """Hide unused panels; axis labels only at the outer edge of the panels in use."""
     for index, ax in enumerate(grid):
@@ -290,11 +304,7 @@ def _map_figure(values: np.ndarray, axes: Sequence[AtlasAxis], label: str, cmap,
                 threshold: float | None, fixed: dict[str, float], verdicts: np.ndarray | None, top: float,
                 empty: np.ndarray, levels: dict[str, str]):
     x, y = axes[0], axes[1]
-    panels = [None] if len(axes) == 2 else _slices(axes[2])
-    rows, cols = _layout(len(panels))
-    width = 7.4 if len(panels) == 1 else 3.3 * cols + 1.2
-    fig = style.new_figure(width, 5.9 if len(panels) == 1 else 2.9 * rows + 1.5)
-    grid = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)).ravel()
+    fig, grid, panels, rows, cols = _panel_grid(axes, (7.4, 5.9), (1.2, 1.5))
     mesh, handles = None, []
 
     def add(handle) -> None:
@@ -458,11 +468,7 @@ def _verdict_profile(atlas: pd.DataFrame, axis: AtlasAxis, verdicts: np.ndarray,
 def _verdict_maps(axes: Sequence[AtlasAxis], verdicts: np.ndarray, count: np.ndarray, stuck: np.ndarray,
                   units: str, fixed: dict[str, float], handles: list):
     x, y = axes[0], axes[1]
-    panels = [None] if len(axes) == 2 else _slices(axes[2])
-    rows, cols = _layout(len(panels))
-    fig = style.new_figure(7.6 if len(panels) == 1 else 3.3 * cols + 0.6,
-                           6.6 if len(panels) == 1 else 2.9 * rows + 2.0)
-    grid = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)).ravel()
+    fig, grid, panels, rows, cols = _panel_grid(axes, (7.6, 6.6), (0.6, 2.0))
     code = {v: i for i, v in enumerate(VERDICTS)}
     codes = np.vectorize(lambda v: code.get(v, np.nan), otypes=[float])(verdicts)
     cmap = ListedColormap([VERDICT_COLORS[v] for v in VERDICTS]).with_extremes(bad=style.EMPTY_CELL_COLOR)
@@ -570,11 +576,7 @@ def plot_structure_map(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], colors: s
         grid = [ax]
     else:
         x, y = axes[0], axes[1]
-        panels = [None] if len(axes) == 2 else _slices(axes[2])
-        rows, cols = _layout(len(panels))
-        fig = style.new_figure(8.4 if len(panels) == 1 else 3.3 * cols + 0.6,
-                               6.2 if len(panels) == 1 else 2.9 * rows + 2.0)
-        grid = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)).ravel()
+        fig, grid, panels, rows, cols = _panel_grid(axes, (8.4, 6.2), (0.6, 2.0))
         for ax, k in zip(grid, panels):
             style.style_axes(ax)
             ax.grid(False)
