@@ -22,6 +22,10 @@ def test_kernel_record_columns_are_the_contracts():
     assert all(value == acc for acc, value in accumulators.items()) and kernels.N_ACC == R.N_ACCUMULATORS
     assert tuple(kernels.EVENT_FIELDS) == R.EVENT_FIELDS
     assert kernels.CLOSING_PERIODS == tolerances.CLOSING_PERIODS
+    # Taichi folds module-level plain ints into the kernel as constants.
+    codes = [name for name in dir(kernels) if name.split("_")[0] in ("EV", "START", "FLAG", "ACC", "END", "N")]
+    codes += ["FREE", "STICK", "STUCK", "PENDING", "CLOSING_PERIODS"]
+    assert all(type(getattr(kernels, name)) is int for name in codes), codes
 
 
 def test_host_packing_uses_the_contract_tolerances():
