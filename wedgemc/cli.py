@@ -17,7 +17,7 @@ from pathlib import Path
 from wedgemc.commands import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK  # noqa: F401 (the exit codes, also here)
 from wedgemc.contract.version import __version__
 from wedgemc.errors import ConfigError, WedgemcError
-from wedgemc.simulation.engines import ENGINES
+from wedgemc.simulation.engines import DEFAULT_ENGINE, ENGINES
 
 #: Body of each command: (module, function taking the parsed arguments, returning the exit code).
 COMMANDS = {
@@ -45,6 +45,11 @@ def _add_set_option(command: argparse.ArgumentParser) -> None:
                               "--set study.instances=500; values are TOML values")
 
 
+def _add_engine_option(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--engine", choices=tuple(ENGINES), default=None,
+                         help=f"integrator (default: {DEFAULT_ENGINE})")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="wedgemc",
@@ -58,8 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     orbit.add_argument("--periods", type=int, default=None,
                        help="forcing periods at the end of the window to sample and plot "
                             "(default: two attractor periods, at least 2)")
-    orbit.add_argument("--engine", choices=tuple(ENGINES), default=None,
-                       help="integrator (default: taichi when available, else reference)")
+    _add_engine_option(orbit)
     orbit.add_argument("--output", type=Path, default=None, help="output folder (default runs/orbit-<name>)")
     orbit.add_argument("--force", action="store_true", help="replace a previous orbit output in the output folder")
     orbit.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -83,8 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="Dask scheduler address (implies --backend dask; none: a local cluster)")
     study.add_argument("--instances", type=int, default=None, metavar="N", help="override study.instances")
-    study.add_argument("--engine", choices=tuple(ENGINES), default=None,
-                       help="integrator (default: taichi when available, else reference)")
+    _add_engine_option(study)
     study.add_argument("--quiet", action="store_true", help="no progress bar")
     study.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     _add_set_option(study)
