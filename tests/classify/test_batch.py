@@ -10,6 +10,8 @@ from tests.engine.test_engine_golden import case_table
 from tests.support.golden import load_cases
 from wedgemc.classify.batch import BATCH_COLUMNS, classify_records
 from wedgemc.classify.records import classify_row
+from wedgemc.classify.verdict import settling_columns
+from wedgemc.contract.records import KernelFlag
 from wedgemc.engine.ensemble import BatchRecords, TaichiEngine
 from wedgemc.simulation.engines import TaichiEnsembleEngine
 from wedgemc.simulation.ensemble import prepare_table
@@ -73,6 +75,10 @@ def test_classify_batch_uses_the_batch_path():
     periods = 2.0 * np.pi / prepared["Omega"].to_numpy(float)
     for row in range(records.n):
         expected = classify_row(records, row, 16, records.mappings.shape[1], float(periods[row]), classify)
+        # The engine adds the settling columns of a fixed transient to the classifier's.
+        expected.update(settling_columns(expected["status"], expected["period"], integrate.transient_periods,
+                                         auto=False, event_overflow=bool(records.flags[row, KernelFlag.OVERFLOW]),
+                                         max_period=classify.max_period))
         for key in columns:
             if key != "self_locking":
                 assert same_value(columns[key][row], expected[key]), (row, key)

@@ -40,16 +40,16 @@ def test_refined_study_columns(tmp_path):
 def test_refinement_starts_from_the_configured_initial_mode(tmp_path, monkeypatch):
     """`[initial] mode = "stick"` reaches the refinement step too: every refined instance is
     integrated from the forced stick start, as the engine integrated it."""
-    from wedgemc.orbits import commands
+    from wedgemc.simulation import refinement
 
     seen = []
-    real = commands.refine_instance
+    real = refinement.refine_instance
 
     def spy(params, initial=None, integrate=None, classify=None, **kwargs):
         seen.append(initial.mode)
         return real(params, initial, integrate, classify, **kwargs)
 
-    monkeypatch.setattr(commands, "refine_instance", spy)
+    monkeypatch.setattr(refinement, "refine_instance", spy)
     config = parse_config({
         "study": {"name": "refined-stick", "seed": 3, "instances": 1, "sampler": "random"},
         "model": {"preset": "generic"},
