@@ -22,15 +22,21 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
               quiet: bool = False) -> StudySummary:
     """Run a study end to end and build its report when it has ``[report]``.
 
+    A study with ``[adaptive]`` runs its refinement rounds (:mod:`wedgemc.study.adaptive`).
+
     Parameters and result as :func:`wedgemc.study.runner.run_study`; ``summary.report`` is
     ``report/index.html``. A :class:`~wedgemc.study.runner.StudyError` (a failed shard with
     ``on_shard_error = "stop"``) still gets the report of the shards on disk first.
     """
     if not isinstance(config, StudyConfig):
         config = load_config(config)
+    if config.adaptive is not None:
+        from wedgemc.study.adaptive import run_adaptive_study as study_runner
+    else:
+        study_runner = runner.run_study
     try:
-        summary = runner.run_study(config, output, resume=resume, force=force, engine=engine, progress=progress,
-                                   quiet=quiet)
+        summary = study_runner(config, output, resume=resume, force=force, engine=engine, progress=progress,
+                               quiet=quiet)
     except StudyError as error:
         if error.summary is not None:
             error.summary = _with_report(config, error.summary)

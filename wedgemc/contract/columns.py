@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import pyarrow as pa
 
 __all__ = [
-    "ARROW_TYPES", "ATLAS", "Column", "INSTANCE", "INSTANCE_INITIAL", "INSTANCE_PARAMETERS", "INSTANCE_RESULTS", "ORBIT_EVENTS",
+    "ARROW_TYPES", "ATLAS", "Column", "INSTANCE", "INSTANCE_INITIAL", "INSTANCE_PARAMETERS", "INSTANCE_RESULTS", "LEAVES", "ORBIT_EVENTS",
     "ORBIT_TIMESERIES", "REGIONAL", "SENSITIVITY_INDICES", "SWITCHING", "TABLES", "annotate", "annotate_table", "describe",
     "markdown_table", "names", "readme_tables",
 ]
@@ -129,6 +129,14 @@ ATLAS: tuple[Column, ...] = (
     _c("share_{status}_high", "float64", "1", "upper end of the status share's binomial interval"),
 )
 
+#: ``atlas/leaves.parquet`` of an ``[adaptive]`` study (one row per leaf cell of the refinement).
+LEAVES: tuple[Column, ...] = (
+    _c("depth", "int32", "", "times the root cell (an atlas bin) was halved along every axis"),
+    _c("{axis}_cell", "int64", "", "index of the leaf along the axis among bins * 2**depth cells"),
+    _c("{axis}", "float64", "axis unit", "centre of the leaf along the axis (geometric on a log axis)"),
+    *(c for c in ATLAS if c.name != "{axis}_bin"),
+)
+
 #: ``switching/part-NNNNN.parquet`` (one row per switching event of the record window).
 SWITCHING: tuple[Column, ...] = (
     _c("instance_id", "int64", "", "instance the event belongs to"),
@@ -215,6 +223,7 @@ ORBIT_TIMESERIES: tuple[Column, ...] = (
 TABLES: dict[str, tuple[Column, ...]] = {
     "instances": INSTANCE + INSTANCE_REFINEMENT,
     "atlas": ATLAS,
+    "atlas leaves": LEAVES,
     "switching": SWITCHING,
     "sensitivity indices": SENSITIVITY_INDICES,
     "sensitivity regional": REGIONAL,

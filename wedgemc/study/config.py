@@ -47,12 +47,13 @@ from wedgemc.study.config_sections import (
     DEFAULT_INSTANCES, SENSITIVITY_SAMPLERS, AtlasSection, ExecutionSection, OutputSection,
     ReportSection, SensitivitySection, StudySection,
 )
+from wedgemc.study.config_adaptive import AdaptiveSection
 from wedgemc.study.config_types import check_table, dumps_toml, toml_type
 from wedgemc.study.config_vary import VarySpec
 
 #: Top-level tables of a study config, in the order of README's *Configuration* table.
 TABLES: tuple[str, ...] = ("study", "model", "vary", "initial", "integrate", "classify",
-                           "atlas", "sensitivity", "report", "output", "execution")
+                           "atlas", "sensitivity", "report", "output", "execution", "adaptive")
 
 #: Short override names (CLI flags) and the keys they set.
 OVERRIDE_KEYS: dict[str, str] = {
@@ -96,6 +97,8 @@ class StudyConfig:
         ``[integrate]``, ``[classify]``.
     atlas, sensitivity, report
         Optional post-processing; ``None`` when the table is absent.
+    adaptive
+        ``[adaptive]`` refinement of the atlas (:mod:`wedgemc.study.config_adaptive`); ``None`` when absent.
     output, execution
         ``[output]``, ``[execution]``.
     source
@@ -114,6 +117,7 @@ class StudyConfig:
     report: ReportSection | None = None
     output: OutputSection = field(default_factory=OutputSection)
     execution: ExecutionSection = field(default_factory=ExecutionSection)
+    adaptive: AdaptiveSection | None = None
     source: Path | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -123,6 +127,8 @@ class StudyConfig:
         self._check_atlas()
         self._check_sensitivity()
         self._fill_instances()
+        if self.adaptive is not None:
+            self.adaptive.check_study(self)
         if self.report is not None and not self.output.switching:
             # The report draws the switching points: [report] writes them, whatever [output] says.
             object.__setattr__(self, "output", replace(self.output, switching=True))
@@ -248,7 +254,7 @@ class StudyConfig:
             out["initial"] = self.initial.as_dict()
         out["integrate"] = self.integrate.as_dict()
         out["classify"] = self.classify.as_dict()
-        for name in ("atlas", "sensitivity", "report"):
+        for name in ("atlas", "sensitivity", "report", "adaptive"):
             section = getattr(self, name)
             if section is not None:
                 out[name] = section.as_dict()
@@ -338,6 +344,7 @@ def parse_config(data: Mapping[str, Any], *, source: str = "<config>",
         atlas=atlas, sensitivity=optional.get("sensitivity"), report=optional.get("report"),
         output=OutputSection.from_table(tables.get("output")),
         execution=ExecutionSection.from_table(tables.get("execution")),
+        adaptive=AdaptiveSection.from_table(tables["adaptive"]) if "adaptive" in tables else None,
         source=Path(source) if is_file else None,
     )
 

@@ -137,9 +137,14 @@ class Manifest:
     failures: dict[int, ShardFailure] = field(default_factory=dict)
     runs: list[dict[str, Any]] = field(default_factory=list)
     atlas: str | None = None
+    #: ``[adaptive]`` studies: the rounds so far (:mod:`wedgemc.study.adaptive`); their shards are
+    #: cut round by round, so the layout is not ``shard_ranges(instances, batch_size)``.
+    adaptive: dict[str, Any] | None = None
 
     @property
     def n_shards(self) -> int:
+        if self.adaptive is not None:
+            return int(self.adaptive["n_shards"])
         return len(shard_ranges(self.instances, self.batch_size))
 
     @property
@@ -170,6 +175,7 @@ class Manifest:
             "shards": [asdict(self.shards[i]) for i in sorted(self.shards)],
             "failed_shards": [asdict(self.failures[i]) for i in sorted(self.failures)],
             "runs": self.runs, "atlas": self.atlas, "config": self.config,
+            **({} if self.adaptive is None else {"adaptive": self.adaptive}),
         }
 
     def write(self) -> Path:
@@ -191,7 +197,7 @@ class Manifest:
                 finished=data.get("finished"), state=data.get("state", "running"),
                 shards={r["index"]: ShardRecord(**r) for r in data.get("shards", [])},
                 failures={f["index"]: ShardFailure(**f) for f in data.get("failed_shards", [])},
-                runs=list(data.get("runs", [])), atlas=data.get("atlas"),
+                runs=list(data.get("runs", [])), atlas=data.get("atlas"), adaptive=data.get("adaptive"),
             )
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as error:
             raise ConfigError("--resume", str(folder), f"a study folder with a readable {MANIFEST_NAME}",

@@ -150,16 +150,19 @@ def start_engine(engine: str, config: StudyConfig) -> None:
 
 # --------------------------------------------------------------------------- one shard
 def compute_shard(config: StudyConfig, folder: Path, shard: ShardRange, *, engine: str, sha256: str,
-                  progress: Callable[[int], None] | None = None) -> ShardRecord:
+                  progress: Callable[[int], None] | None = None, samples: Any = None) -> ShardRecord:
     """Sample, integrate, classify and write one shard; the unit of work of every backend.
 
+    ``samples``: the shard's instances when they are not the study design's
+    ``shard.start .. shard.stop - 1`` (an ``[adaptive]`` round, :mod:`wedgemc.study.adaptive`).
     Returns the manifest record of the shard; the file is on disk (atomically) when it returns.
     """
     from wedgemc.simulation.ensemble import integrate_ensemble
     from wedgemc.study import switching
 
     started = time.perf_counter()
-    samples = sample_instances(config, shard.start, shard.stop)
+    if samples is None:
+        samples = sample_instances(config, shard.start, shard.stop)
     events = None
     record_events = switching.switching_enabled(config)
     result = integrate_ensemble(samples, config.integrate, config.classify, engine=engine,
@@ -229,6 +232,9 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
     """
     if not isinstance(config, StudyConfig):
         config = load_config(config)
+    if config.adaptive is not None:  # its rounds are driven by wedgemc.study.adaptive (which calls compute_shard)
+        raise ConfigError("adaptive", "(an [adaptive] table)", "wedgemc.study.adaptive.run_adaptive_study (or "
+                          "wedgemc.run_study, `wedgemc study`) for a study with [adaptive]")
     engine = engine or DEFAULT_ENGINE
     engine_class(engine).check_settings(config.integrate)  # a bad name or setting: ConfigError before writing
     folder = Path(output if output is not None else config.study.output).expanduser().resolve()
