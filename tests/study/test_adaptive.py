@@ -182,3 +182,12 @@ def test_bad_adaptive_tables_are_config_errors(changes, key):
     with pytest.raises(ConfigError) as error:
         parse_config(data)
     assert error.value.key == key
+
+
+def test_report_draws_the_refined_boundary(two_runs):
+    from wedgemc.report.build import build_report
+
+    _, out = two_runs[0]
+    report = build_report(out)
+    assert (out / "report" / "atlas_leaves.png").is_file()
+    assert "Adaptive refinement" in report.index.read_text()

@@ -117,6 +117,7 @@ def build_report(folder: str | Path, config: StudyConfig | None = None) -> Repor
             ("Share of every mapping-structure family along the axis" if len(data.axes) == 1 else
              "Most frequent mapping-structure family per cell")
             + "; dots mark cells with several coexisting attractor families.")
+        _adaptive_leaves(data, out, context, atlas_s, add)
     else:
         atlas_s.paragraphs.append("No atlas: nothing is varied in this study.")
     _bifurcation(data, out, context, sweep_s, add, report)
@@ -226,6 +227,27 @@ def _tables(data: StudyData, shares: pd.DataFrame, table_s: Section, window_s: S
                    "covered": "certified share of the axis", "industry_angle": "verdict at 37.5°"}
         window_s.blocks.append(table_html(window, headers, percent_columns=("covered",)))
     _undetermined(data, window_s)
+
+
+def _adaptive_leaves(data: StudyData, out: Path, context: str, section: Section, add) -> None:
+    """The refined boundary of an ``[adaptive]`` study (its ``atlas/leaves.parquet``), when there is one."""
+    from wedgemc.report.leaf_figures import plot_leaf_verdicts
+    from wedgemc.study.adaptive import read_leaves
+
+    found = read_leaves(data.folder)
+    if found is None:
+        return
+    leaves, grid = found
+    depth = leaves["depth"]
+    section.paragraphs.append(
+        f"Adaptive refinement: {len(leaves)} leaf cells (depth {depth.min()} to {depth.max()} of at most "
+        f"{grid.max_depth}; the finest leaf is 1/{grid.axes[0].bins * 2 ** grid.max_depth} of "
+        f"{style.parameter_plain(grid.axes[0].name)}) over {int(leaves['count'].sum())} instances; the grid maps "
+        "above pool every round's instances per root cell, the leaf map below is the refined answer.")
+    add(section, plot_leaf_verdicts(leaves, grid.axes, out / "atlas_leaves.png", threshold=data.threshold,
+                                    confidence=data.confidence, units=data.units, context=context),
+        "Leaf cells of the adaptive refinement at their true bounds, coloured by verdict: small leaves show where "
+        "new instances went (undetermined cells and the boundary between stuck-free and stuck-prone).")
 
 
 def _verdict_rule(data: StudyData) -> str:

@@ -32,7 +32,7 @@ import sys
 import time
 import traceback
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -225,6 +225,7 @@ class _Run:
     bar: Any
     run: dict[str, Any]
     failures: list[ShardFailure]
+    previous: dict[int, ShardRecord]
 
     def shard(self, shard: ShardRange, samples: pd.DataFrame) -> bool:
         """Keep a verified shard from disk or compute it; False when it failed."""
@@ -232,7 +233,7 @@ class _Run:
 
         path = self.on_disk.pop(shard.index, None)
         if path is not None and _verified(self.config, self.manifest, path, shard):
-            record = self.manifest.shards.get(shard.index) or _record_from_file(path, shard)
+            record = self.previous.get(shard.index) or _record_from_file(path, shard)
             self.manifest.add_shard(record)
             self.bar.update(record.rows)
             return True
@@ -304,10 +305,12 @@ def run_adaptive_study(config: StudyConfig, output: str | Path | None = None, *,
            "resumed": bool(manifest.runs), "shards_computed": 0, "instances_computed": 0,
            "execution": config.execution.as_dict(), "resolved_sha256": config.sha256(everything=True)}
     manifest.runs.append(run)
+    # The replay lists each shard again as its round reaches it (kept from disk or computed).
+    previous = {i: r for i, r in manifest.shards.items() if i in on_disk}
     manifest.state, manifest.finished, manifest.shards = "running", None, {}
     started = time.perf_counter()
     bar = make_progress(config.adaptive.budget, 0, progress, quiet, label=config.study.name)
-    state = _Run(config, folder, manifest, engine, on_disk, bar, run, [])
+    state = _Run(config, folder, manifest, engine, on_disk, bar, run, [], previous)
     try:
         with bar:
             start_engine(engine, config)
@@ -345,7 +348,7 @@ def run_adaptive_study(config: StudyConfig, output: str | Path | None = None, *,
     if state.failures:
         raise StudyError(state.failures[0].describe() + f"; the refinement stopped in {folder} (fix the cause, "
                          "then run again with --resume)", summary)
-    return replace(summary)
+    return summary
 
 
 def _rounds(state: _Run, grid: LeafGrid, per_cell: int, first: int) -> tuple[Leaves, str]:
