@@ -191,3 +191,19 @@ def test_report_draws_the_refined_boundary(two_runs):
     report = build_report(out)
     assert (out / "report" / "atlas_leaves.png").is_file()
     assert "Adaptive refinement" in report.index.read_text()
+
+
+def test_adaptive_table_round_trips_and_is_part_of_the_hash():
+    config = parse_config(adaptive_data(adaptive={"families": True}))
+    again = parse_config(config.resolved())
+    assert again == config and again.adaptive.families and again.adaptive.instances_per_cell == 8
+    other = parse_config(adaptive_data(adaptive={"budget": 421}))
+    assert other.sha256() != config.sha256()  # a resumed study refuses another budget
+
+
+def test_runner_refuses_an_adaptive_config_and_points_to_the_adaptive_driver(tmp_path):
+    from wedgemc.study import runner
+
+    with pytest.raises(ConfigError, match="run_adaptive_study"):
+        runner.run_study(parse_config(adaptive_data()), output=tmp_path / "out", engine=ENGINE, quiet=True)
+    assert not (tmp_path / "out").exists()

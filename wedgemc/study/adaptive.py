@@ -61,7 +61,7 @@ from wedgemc.study.manifest import (
 from wedgemc.study.progress import ProgressArgument, make_progress
 from wedgemc.study.sampling import _fill_initial, sample_instances, transform, validate_samples
 
-__all__ = ["LEAVES_FILE", "RoundPlan", "leaf_table", "plan_round", "read_leaves", "round_samples", "run_adaptive_study",
+__all__ = ["LEAVES_FILE", "RoundPlan", "leaf_table", "leaf_row_batches", "plan_round", "read_leaves", "round_samples", "run_adaptive_study",
            "study_leaf_grid", "target_per_cell"]
 
 LEAVES_FILE = "leaves.parquet"
@@ -201,9 +201,21 @@ def leaf_table(config: StudyConfig, grid: LeafGrid, leaves: Leaves, paths: list[
     per-point aggregates here instead of the instances.
     """
     confidence, threshold = atlas_levels(config)
-    columns = list(dict.fromkeys([a.name for a in grid.axes] + list(LEAF_ROW_COLUMNS)))
-    counters = leaf_counters(grid, leaves, _batches(paths, columns))
+    counters = leaf_counters(grid, leaves, leaf_row_batches(config, grid, paths))
     return leaf_frame(grid, leaves, counters, confidence, threshold)
+
+
+def leaf_row_batches(config: StudyConfig, grid: LeafGrid, paths: list[Path]) -> Iterator[pa.RecordBatch]:
+    """The rows the leaf statistics count: the instance shards' atlas columns.
+
+    This is the one place that decides what a row is. With several initial states per
+    parameter point (``[basins]``), a leaf must count per-point aggregates (one row per
+    point with the same columns, :data:`~wedgemc.atlas.leaves.LEAF_ROW_COLUMNS`) rather than
+    the instances; such a stream plugs in here unchanged for the rest of the refinement.
+    """
+    del config  # the instance table is the only row source today
+    columns = list(dict.fromkeys([a.name for a in grid.axes] + list(LEAF_ROW_COLUMNS)))
+    return _batches(paths, columns)
 
 
 def _fine_points(grid: LeafGrid, paths: list[Path]) -> np.ndarray:
