@@ -301,7 +301,14 @@ def _open(folder: Path, config: StudyConfig, engine: str, first: int, resume: bo
 def run_adaptive_study(config: StudyConfig, output: str | Path | None = None, *, resume: bool = False,
                        force: bool = False, engine: str | None = None, progress: ProgressArgument = None,
                        quiet: bool = False) -> Any:
-    """Run an ``[adaptive]`` study (called by :func:`wedgemc.study.runner.run_study`; same arguments and result)."""
+    """Run an ``[adaptive]`` study (module docstring).
+
+    Called by :func:`wedgemc.commands.study.run_study` (``wedgemc.run_study``, ``wedgemc
+    study``) for a config with ``[adaptive]``; arguments and result
+    (:class:`~wedgemc.study.runner.StudySummary`) as :func:`wedgemc.study.runner.run_study`.
+    A failed shard ends the refinement with a :class:`~wedgemc.study.runner.StudyError`
+    (``--resume`` retries it).
+    """
     from wedgemc.study.runner import StudyError, StudySummary, start_engine
 
     assert config.adaptive is not None
@@ -332,8 +339,11 @@ def run_adaptive_study(config: StudyConfig, output: str | Path | None = None, *,
         run["finished"] = utc_now()
         manifest.write()
         raise
-    for path in state.on_disk.values():  # shards no round of this replay produced
+    from wedgemc.study.switching import switching_path
+
+    for index, path in state.on_disk.items():  # shards no round of this replay produced
         path.unlink(missing_ok=True)
+        switching_path(folder, index).unlink(missing_ok=True)
     complete = not state.failures
     paths = [folder / manifest.shards[i].path for i in sorted(manifest.shards)]
     atlas = None
