@@ -31,6 +31,7 @@ __all__ = [
     "detect_period",
     "is_still_converging",
     "state_scales",
+    "strobe_centroid",
 ]
 
 #: Keys of the dict returned by :func:`classify_instance`, in column order.
@@ -50,7 +51,14 @@ INSTANCE_COLUMNS: tuple[str, ...] = (
     "accel1_max",
     "stuck_prone",
     "word",
+    "strobe_x1",
+    "strobe_y1",
+    "strobe_x2",
+    "strobe_y2",
 )
+
+#: The representative stroboscopic state's keys (:func:`strobe_centroid`), in column order.
+STROBE_COLUMNS: tuple[str, ...] = ("strobe_x1", "strobe_y1", "strobe_x2", "strobe_y2")
 
 #: Label of a STUCK mapping (README, *Mapping labels*); its presence makes a row stuck-prone.
 STUCK_LABEL = 0
@@ -447,6 +455,7 @@ def classify_instance(
             **extremes,
             "stuck_prone": True,
             "word": (),
+            **_strobe_columns(state, n_rec),
         }
 
     labels = np.asarray(mapping_labels, dtype=np.int64)
@@ -476,7 +485,30 @@ def classify_instance(
         **extremes,
         "stuck_prone": bool(stuck_prone),
         "word": word,
+        **_strobe_columns(state, int(period) if status is Status.PERIODIC else n_rec),
     }
+
+
+def strobe_centroid(strobe_state: np.ndarray, count: int) -> np.ndarray:
+    """Mean of the last ``count`` stroboscopic states, ``(..., R + 1, 4) -> (..., 4)``.
+
+    The representative state of an attractor (README, *Basins*): over one period of a
+    periodic attractor it is the same whichever point of the cycle the window ended on
+    (a period shift), so two runs on one cycle agree to rounding. Summed in a fixed
+    order (oldest first) so the row-wise and batch classifiers agree to the last bit.
+    """
+    state = np.asarray(strobe_state, dtype=float)
+    last = state.shape[-2] - 1
+    total = state[..., last - count + 1, :].copy()
+    for k in range(last - count + 2, last + 1):
+        total += state[..., k, :]
+    return total / count
+
+
+def _strobe_columns(state: np.ndarray, count: int) -> dict[str, float]:
+    with np.errstate(over="ignore", invalid="ignore"):
+        centroid = strobe_centroid(state, max(1, min(count, state.shape[0] - 1)))
+    return dict(zip(STROBE_COLUMNS, centroid.tolist()))
 
 
 def _window_statistics(

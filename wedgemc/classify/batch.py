@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from wedgemc.classify.attractors import (
-    _ABSOLUTE_FLOOR, _RELATIVE_FLOOR, INSTANCE_COLUMNS, NO_MOTION_STRUCTURE, STUCK_LABEL,
+    _ABSOLUTE_FLOOR, _RELATIVE_FLOOR, INSTANCE_COLUMNS, NO_MOTION_STRUCTURE, STROBE_COLUMNS, STUCK_LABEL,
+    strobe_centroid,
 )
 from wedgemc.classify.words import canonical_structure, label_histogram, structure_family
 from wedgemc.contract.records import PACK_BASE, Accumulator, Extreme, KernelFlag
@@ -354,8 +355,22 @@ def classify_records(
     structure[no_motion] = NO_MOTION_STRUCTURE
     family[no_motion] = NO_MOTION_STRUCTURE
 
-    return _columns(status_labels, period, structure, family, stuck_prone, words,
-                    _no_motion_statistics(acc, n_stat, periods_t, no_motion), extremes)
+    columns = _columns(status_labels, period, structure, family, stuck_prone, words,
+                       _no_motion_statistics(acc, n_stat, periods_t, no_motion), extremes)
+    columns.update(_strobe_centroids(state, np.where(status == int(Status.PERIODIC), period, R)))
+    return columns
+
+
+def _strobe_centroids(state: np.ndarray, counts: np.ndarray) -> dict[str, list]:
+    """classify_instance's representative states, one group of equal averaging lengths at a time."""
+    n, states = state.shape[0], state.shape[1]
+    counts = np.clip(counts, 1, states - 1)
+    out = np.empty((n, 4))
+    with np.errstate(over="ignore", invalid="ignore"):
+        for count in np.unique(counts).tolist():
+            rows = np.flatnonzero(counts == count)
+            out[rows] = strobe_centroid(state[rows], count)
+    return {name: out[:, j].tolist() for j, name in enumerate(STROBE_COLUMNS)}
 
 def _no_motion_statistics(acc: np.ndarray, n_stat: np.ndarray, periods_t: np.ndarray,
                           no_motion: np.ndarray) -> dict[str, np.ndarray]:

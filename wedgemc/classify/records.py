@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wedgemc.classify.attractors import classify_instance
+from wedgemc.classify.attractors import STROBE_COLUMNS, classify_instance, strobe_centroid
 from wedgemc.classify.words import label_histogram
 from wedgemc.contract.records import (
     Accumulator, Extreme, KernelFlag, N_LABELS, WindowRecords, mapping_label, mapping_period,
@@ -65,6 +65,9 @@ def classify_row(records: WindowRecords, row: int, record_periods: int, capacity
     elif summary["status"] == Status.PERIODIC.label and not _word_complete(starts, complete, summary, record_periods):
         summary.update(status=Status.UNCONVERGED.label, period=0, structure_family=Status.UNCONVERGED.label,
                        structure=label_histogram(np.repeat(np.arange(N_LABELS), counts)), word=())
+        # No longer periodic: the representative state is the window's mean, as in the batch path.
+        centroid = strobe_centroid(records.strobe_state[row], record_periods)
+        summary.update(zip(STROBE_COLUMNS, centroid.tolist()))
     return summary
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import pyarrow as pa
 
 __all__ = [
-    "ARROW_TYPES", "ATLAS", "Column", "INSTANCE", "INSTANCE_INITIAL", "INSTANCE_PARAMETERS", "INSTANCE_RESULTS", "ORBIT_EVENTS",
+    "ARROW_TYPES", "ATLAS", "BASINS", "Column", "INSTANCE", "INSTANCE_INITIAL", "INSTANCE_PARAMETERS", "INSTANCE_RESULTS", "ORBIT_EVENTS",
     "ORBIT_TIMESERIES", "REGIONAL", "SENSITIVITY_INDICES", "SWITCHING", "TABLES", "annotate", "annotate_table", "describe",
     "markdown_table", "names", "readme_tables",
 ]
@@ -87,6 +87,11 @@ INSTANCE_RESULTS: tuple[Column, ...] = (
     _c("transient_used", "int32", "forcing periods", "forcing periods integrated before the record window"),
     _c("contraction", "float64", "1/period", "per-period decay factor of the stroboscopic mismatch (NaN: none)"),
     _c("status_reason", "string", "", "one short phrase saying why the row has its status"),
+    _c("strobe_x1", "float64", "m", "representative stroboscopic x1: mean over the attractor's last period "
+       "(periodic) or the record window (otherwise)"),
+    _c("strobe_y1", "float64", "m/s", "representative stroboscopic y1 (as strobe_x1)"),
+    _c("strobe_x2", "float64", "m", "representative stroboscopic x2 (as strobe_x1)"),
+    _c("strobe_y2", "float64", "m/s", "representative stroboscopic y2 (as strobe_x1)"),
 )
 INSTANCE_REFINEMENT: tuple[Column, ...] = (
     _c("refined", "bool", "", "Newton refinement converged ([classify] refine)"),
@@ -123,10 +128,37 @@ ATLAS: tuple[Column, ...] = (
     _c("dominant_structure_share", "float64", "1", "share of the cell with the dominant structure"),
     _c("dominant_structure_share_low", "float64", "1", "lower end of the share's binomial interval"),
     _c("dominant_structure_share_high", "float64", "1", "upper end of the share's binomial interval"),
-    _c("n_structures", "int32", "", "distinct structure families among settled instances"),
+    _c("n_structures", "int32", "", "distinct structure families among the cell's settled instances "
+       "(different parameters: not coexistence)"),
     _c("share_{status}", "float64", "1", "share of the cell's instances with this status"),
     _c("share_{status}_low", "float64", "1", "lower end of the status share's binomial interval"),
     _c("share_{status}_high", "float64", "1", "upper end of the status share's binomial interval"),
+)
+
+#: ``basins/part-NNNNN.parquet`` (one row per attractor of each parameter point, README, *Basins*).
+BASINS: tuple[Column, ...] = (
+    _c("point_id", "int64", "", "parameter point (instance i is initial state i % K of point i // K)"),
+    _c("attractor_id", "int32", "", "attractor of the point, 0 .. n_attractors - 1 (order of first run)"),
+    _c("global_attractor", "int64", "", "attractor label matched across neighbouring points of the sweep"),
+    _c("n_attractors", "int32", "", "distinct attractors found at the point"),
+    _c("runs", "int64", "", "initial states integrated at the point (K)"),
+    _c("structure", "string", "", "structure of the attractor's first run"),
+    _c("structure_family", "string", "", "structure family shared by the attractor's runs"),
+    _c("status", "string", "", "status of the attractor's first run"),
+    _c("stuck_prone", "bool", "", "the attractor's first run is stuck-prone"),
+    _c("basin_count", "int64", "", "initial states that end on the attractor"),
+    _c("basin_fraction", "float64", "1", "share of the point's initial states that end on the attractor"),
+    _c("basin_fraction_low", "float64", "1", "lower end of the basin fraction's interval (Jeffreys)"),
+    _c("basin_fraction_high", "float64", "1", "upper end of the basin fraction's interval (Jeffreys)"),
+    _c("stuck_basin_fraction", "float64", "1", "share of the point's initial states that end stuck-prone"),
+    _c("stuck_basin_fraction_low", "float64", "1", "lower end of its interval (Jeffreys)"),
+    _c("stuck_basin_fraction_high", "float64", "1", "upper end of its interval (Jeffreys)"),
+    _c("strobe_x1", "float64", "m", "representative stroboscopic x1 of the attractor (its first run's)"),
+    _c("strobe_y1", "float64", "m/s", "representative stroboscopic y1"),
+    _c("strobe_x2", "float64", "m", "representative stroboscopic x2"),
+    _c("strobe_y2", "float64", "m/s", "representative stroboscopic y2"),
+    _c("size", "float64", "m", "attractor size used by the identification (x1 range, floored)"),
+    _c("{axis}", "float64", "axis unit", "the point's value of each varied parameter"),
 )
 
 #: ``switching/part-NNNNN.parquet`` (one row per switching event of the record window).
@@ -215,6 +247,7 @@ ORBIT_TIMESERIES: tuple[Column, ...] = (
 TABLES: dict[str, tuple[Column, ...]] = {
     "instances": INSTANCE + INSTANCE_REFINEMENT,
     "atlas": ATLAS,
+    "basins": BASINS,
     "switching": SWITCHING,
     "sensitivity indices": SENSITIVITY_INDICES,
     "sensitivity regional": REGIONAL,

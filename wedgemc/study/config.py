@@ -48,10 +48,11 @@ from wedgemc.study.config_sections import (
     ReportSection, SensitivitySection, StudySection,
 )
 from wedgemc.study.config_types import check_table, dumps_toml, toml_type
-from wedgemc.study.config_vary import VarySpec
+from wedgemc.study.config_basins import BasinsSection
+from wedgemc.study.config_vary import INITIAL_NAMES, VarySpec
 
 #: Top-level tables of a study config, in the order of README's *Configuration* table.
-TABLES: tuple[str, ...] = ("study", "model", "vary", "initial", "integrate", "classify",
+TABLES: tuple[str, ...] = ("study", "model", "vary", "initial", "basins", "integrate", "classify",
                            "atlas", "sensitivity", "report", "output", "execution")
 
 #: Short override names (CLI flags) and the keys they set.
@@ -92,6 +93,8 @@ class StudyConfig:
         ``[vary.NAME]`` tables in file order (their order is the order of sample dimensions).
     initial
         Fixed initial state from ``[initial]``; ``None``: static equilibrium per instance.
+    basins
+        ``[basins]``: several initial states per parameter point; ``None`` when absent.
     integrate, classify
         ``[integrate]``, ``[classify]``.
     atlas, sensitivity, report
@@ -107,6 +110,7 @@ class StudyConfig:
     model_table: dict[str, Any] = field(default_factory=dict, compare=False)
     vary: tuple[VarySpec, ...] = ()
     initial: InitialState | None = None
+    basins: BasinsSection | None = None
     integrate: IntegrateSettings = field(default_factory=IntegrateSettings)
     classify: ClassifySettings = field(default_factory=ClassifySettings)
     atlas: AtlasSection | None = None
@@ -120,6 +124,7 @@ class StudyConfig:
         object.__setattr__(self, "vary", tuple(self.vary))
         self._check_vary()
         self._check_initial()
+        self._check_basins()
         self._check_atlas()
         self._check_sensitivity()
         self._fill_instances()
@@ -184,6 +189,23 @@ class StudyConfig:
                               f"the smallest z = x1 - x2 is {z_min:.6g} < 0, the bolster would penetrate "
                               "the wedges (README, *Initial states*)")
 
+    def _check_basins(self) -> None:
+        if self.basins is None:
+            return
+        if self.study.sampler == "table":
+            raise ConfigError("basins", "(with sampler = 'table')", "a sampled study (random, sobol, lhs or grid):"
+                              " [basins] draws the initial states of every parameter point")
+        if self.sensitivity is not None:
+            raise ConfigError("basins", "(with [sensitivity])", "either [basins] or [sensitivity]: the "
+                              "sensitivity design has one instance per point")
+        if self.initial is not None:
+            raise ConfigError("initial", "(with [basins])", "no [initial] table with [basins]: the initial "
+                              "states come from [basins.vary.NAME] tables and the default spread")
+        for spec in self.vary:
+            if spec.name in INITIAL_NAMES:
+                raise ConfigError(spec.table, "(with [basins])", f"[basins.vary.{spec.name}] instead: with "
+                                  "[basins] initial values vary per initial state, not per point")
+
     def _check_atlas(self) -> None:
         if self.atlas is None or self.study.sampler == "table":
             return  # a table's columns are only known when it is read
@@ -246,6 +268,8 @@ class StudyConfig:
             out["vary"] = {spec.name: spec.as_dict() for spec in self.vary}
         if self.initial is not None:
             out["initial"] = self.initial.as_dict()
+        if self.basins is not None:
+            out["basins"] = self.basins.as_dict()
         out["integrate"] = self.integrate.as_dict()
         out["classify"] = self.classify.as_dict()
         for name in ("atlas", "sensitivity", "report"):
@@ -320,6 +344,7 @@ def parse_config(data: Mapping[str, Any], *, source: str = "<config>",
     params = Parameters.from_mapping(model_table)
     vary = tuple(VarySpec.from_table(name, spec) for name, spec in tables.get("vary", {}).items())
     initial = InitialState.from_mapping(tables["initial"], params) if "initial" in tables else None
+    basins = BasinsSection.from_table(tables["basins"]) if "basins" in tables else None
     atlas = None
     if "atlas" in tables:
         atlas = AtlasSection.from_table(tables["atlas"])
@@ -332,7 +357,7 @@ def parse_config(data: Mapping[str, Any], *, source: str = "<config>",
                 (("sensitivity", SensitivitySection), ("report", ReportSection)) if name in tables}
     is_file = source != "<config>" and not source.startswith("<")
     return StudyConfig(
-        study=study, params=params, model_table=model_table, vary=vary, initial=initial,
+        study=study, params=params, model_table=model_table, vary=vary, initial=initial, basins=basins,
         integrate=IntegrateSettings.from_mapping(tables.get("integrate")),
         classify=ClassifySettings.from_mapping(tables.get("classify")),
         atlas=atlas, sensitivity=optional.get("sensitivity"), report=optional.get("report"),

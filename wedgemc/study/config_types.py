@@ -83,18 +83,21 @@ def missing(key: str, allowed: str) -> ConfigError:
 
 # --------------------------------------------------------------------------- TOML output
 def dumps_toml(data: Mapping[str, Any]) -> str:
-    """Write resolved config data (tables of scalars / arrays, one nesting level of
-    sub-tables such as ``[vary.theta]``) as TOML."""
+    """Write resolved config data (tables of scalars / arrays and nested sub-tables such as
+    ``[vary.theta]`` or ``[basins.vary.x1_0]``) as TOML."""
     lines: list[str] = []
     for name, table in data.items():
-        scalars = {k: v for k, v in table.items() if not isinstance(v, Mapping)}
-        subtables = {k: v for k, v in table.items() if isinstance(v, Mapping)}
-        if scalars or not subtables:
-            lines += [f"[{name}]", *(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in scalars.items()), ""]
-        for sub, values in subtables.items():
-            lines += [f"[{name}.{_toml_key(sub)}]",
-                      *(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in values.items()), ""]
+        _dump_table(_toml_key(name), table, lines)
     return "\n".join(lines)
+
+
+def _dump_table(header: str, table: Mapping[str, Any], lines: list[str]) -> None:
+    scalars = {k: v for k, v in table.items() if not isinstance(v, Mapping)}
+    subtables = {k: v for k, v in table.items() if isinstance(v, Mapping)}
+    if scalars or not subtables:
+        lines += [f"[{header}]", *(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in scalars.items()), ""]
+    for sub, values in subtables.items():
+        _dump_table(f"{header}.{_toml_key(sub)}", values, lines)
 
 
 def _toml_key(key: str) -> str:

@@ -294,6 +294,7 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
         paths = [folder / manifest.shards[i].path for i in sorted(manifest.shards)]
         atlas = build_atlas(config, folder, paths)
         manifest.atlas = str(atlas.relative_to(folder))
+    _write_basins(config, folder, manifest)
     sensitivity = _write_sensitivity(config, folder, manifest, complete)
     manifest.state = "complete" if complete else ("failed" if failures else "incomplete")
     run["finished"] = manifest.finished = utc_now()
@@ -307,6 +308,15 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
         raise StudyError(failures[0].describe() + f"; {len(manifest.shards)} of {manifest.n_shards} shards are "
                          f"on disk in {folder} (fix the cause, then run again with --resume)", summary)
     return summary
+
+
+def _write_basins(config: StudyConfig, folder: Path, manifest: Manifest) -> None:
+    """``basins/`` tables when asked for (``[basins]``): rebuilt from the shards on disk, so a resume completes them."""
+    if config.basins is None or not manifest.shards:
+        return
+    from wedgemc.atlas.basins import build_basins
+
+    build_basins(config, folder, [folder / manifest.shards[i].path for i in sorted(manifest.shards)])
 
 
 def _write_sensitivity(config: StudyConfig, folder: Path, manifest: Manifest, complete: bool) -> Path | None:

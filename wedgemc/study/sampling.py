@@ -69,7 +69,14 @@ _INITIAL_FIELDS = dict(zip(INITIAL_COLUMNS, ("t0", "x1", "y1", "x2", "y2")))
 
 # --------------------------------------------------------------------------- public API
 def study_size(config: StudyConfig) -> int:
-    """Number of instances of the study (``study.instances``, or the table's rows)."""
+    """Number of instances of the study (``study.instances``, or the table's rows; times
+    ``[basins] initial_states`` with ``[basins]``)."""
+    points = point_count(config)
+    return points * config.basins.initial_states if config.basins is not None else points
+
+
+def point_count(config: StudyConfig) -> int:
+    """Number of parameter points of the study (its instances unless ``[basins]``)."""
     if config.study.sampler == "table":
         rows = len(_read_table(config.study.table))
         wanted = config.study.instances
@@ -109,6 +116,47 @@ def sample_instances(config: StudyConfig, start: int, stop: int) -> pd.DataFrame
     total = study_size(config)
     if not 0 <= start <= stop <= total:
         raise ValueError(f"instance range {start}..{stop} outside 0..{total}")
+    if config.basins is not None:
+        return _sample_basin_instances(config, start, stop)
+    return _sample_points(config, start, stop)
+
+
+def _sample_basin_instances(config: StudyConfig, start: int, stop: int) -> pd.DataFrame:
+    """Instance ``i`` is initial state ``i % K`` of parameter point ``i // K`` (README, *Basins*)."""
+    from wedgemc.study.basin_states import draw_initial_states
+
+    k = config.basins.initial_states
+    first, last = start // k, (stop - 1) // k + 1 if stop > start else start // k
+    points = _point_columns(config, first, last)
+    rows = np.arange(start, stop, dtype=np.int64) // k - first
+    columns: dict[str, np.ndarray] = {"instance_id": np.arange(start, stop, dtype=np.int64)}
+    columns.update({name: np.asarray(points[name], dtype=float)[rows] for name in PARAMETER_NAMES})
+    equilibrium = equilibrium_arrays({name: columns[name] for name in PARAMETER_NAMES})
+    columns.update(draw_initial_states(config.basins, config.study.seed, start, columns, equilibrium))
+    frame = pd.DataFrame(columns)
+    try:
+        return prepare_table(frame)
+    except ConfigError as error:
+        raise _name_instance(error, frame, config, start) from None
+
+
+def _point_columns(config: StudyConfig, start: int, stop: int) -> dict[str, np.ndarray]:
+    """Model parameters of parameter points ``start .. stop-1`` (no initial values)."""
+    n = stop - start
+    columns: dict[str, np.ndarray] = {}
+    base = config.params.as_dict()
+    for name in PARAMETER_NAMES:
+        columns[name] = np.full(n, base[name], dtype=float)
+    u = unit_samples(config, start, stop) if config.study.sampler != "grid" else None
+    for j, spec in enumerate(config.vary):
+        if u is not None:
+            columns[spec.name] = transform(spec, u[:, j])
+    if u is None:
+        columns.update(grid_values(config, start, stop))
+    return columns
+
+
+def _sample_points(config: StudyConfig, start: int, stop: int) -> pd.DataFrame:
     n = stop - start
     columns: dict[str, np.ndarray] = {"instance_id": np.arange(start, stop, dtype=np.int64)}
     base = config.params.as_dict()
@@ -178,7 +226,7 @@ def unit_samples(config: StudyConfig, start: int, stop: int) -> np.ndarray:
                 engine.fast_forward(start)
             return engine.random(n)
     if sampler == "lhs":
-        return _lhs_design(seed, d, study_size(config))[start:stop]
+        return _lhs_design(seed, d, point_count(config))[start:stop]
     raise ValueError(f"sampler {sampler!r} has no unit cube")
 
 
@@ -375,5 +423,5 @@ def _read_table_cached(path: str, mtime_ns: int, size: int) -> pd.DataFrame:
     return frame.reset_index(drop=True)
 
 
-__all__ = ["SOBOL_MAX_POINTS", "equilibrium_arrays", "grid_values", "morris_design", "philox_uniform",
+__all__ = ["SOBOL_MAX_POINTS", "equilibrium_arrays", "grid_values", "morris_design", "philox_uniform", "point_count",
            "saltelli_design", "sample_instances", "study_size", "transform", "unit_samples", "validate_samples"]
