@@ -18,11 +18,13 @@ scale of its static deflection and forced amplitude) and ``L * Omega`` its natur
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from wedgemc.atlas.basins import natural_length
 from wedgemc.study.config_basins import BasinsSection
-from wedgemc.study.config_vary import INITIAL_NAMES
+from wedgemc.study.config_vary import INITIAL_NAMES, VarySpec
 
 #: Philox stream of the initial states (distinct from the parameter stream, seeded by the seed alone).
 _STATE_STREAM = 0xBA5175
@@ -38,13 +40,13 @@ def state_uniforms(seed: int, start: int, n: int) -> np.ndarray:
 
 
 def draw_initial_states(basins: BasinsSection, seed: int, start: int, columns: dict[str, np.ndarray],
-                        equilibrium: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+                        equilibrium: dict[str, np.ndarray],
+                        transform: Callable[[VarySpec, np.ndarray], np.ndarray]) -> dict[str, np.ndarray]:
     """Initial values ``t0 x1_0 y1_0 x2_0 y2_0`` of instances ``start ..`` (one row per ``columns`` row).
 
-    ``columns`` holds the rows' model parameters, ``equilibrium`` their static equilibria.
+    ``columns`` holds the rows' model parameters, ``equilibrium`` their static equilibria;
+    ``transform`` maps uniforms through a distribution (:func:`wedgemc.study.sampling.transform`).
     """
-    from wedgemc.study.sampling import transform
-
     n = len(columns["m1"])
     u = state_uniforms(seed, start, n)
     length = natural_length(columns)

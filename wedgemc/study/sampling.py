@@ -132,7 +132,8 @@ def _sample_basin_instances(config: StudyConfig, start: int, stop: int) -> pd.Da
     columns: dict[str, np.ndarray] = {"instance_id": np.arange(start, stop, dtype=np.int64)}
     columns.update({name: np.asarray(points[name], dtype=float)[rows] for name in PARAMETER_NAMES})
     equilibrium = equilibrium_arrays({name: columns[name] for name in PARAMETER_NAMES})
-    columns.update(draw_initial_states(config.basins, config.study.seed, start, columns, equilibrium))
+    columns.update(draw_initial_states(config.basins, config.study.seed, start, columns, equilibrium,
+                                       transform))
     frame = pd.DataFrame(columns)
     try:
         return prepare_table(frame)
