@@ -119,6 +119,16 @@ def test_two_coexisting_attractors_at_omega_6_and_resume(tmp_path):
     # Each family keeps its global label from one Omega to the next.
     labels = basins.groupby("structure")["global_attractor"].nunique()
     assert labels["P_{5}"] == 1 and labels["P_{5^3}"] == 1
+    # The atlas aggregates per point: both Omega cells are multistable.
+    atlas = pd.read_parquet(summary.atlas)
+    assert atlas["max_attractors"].tolist() == [2, 2] and atlas["share_multistable"].tolist() == [1.0, 1.0]
+    assert (atlas["share_multistable_low"] < 1.0).all() and atlas["points"].tolist() == [1, 1]
+    from wedgemc.report.build import build_report
+
+    report = build_report(tmp_path / "out")
+    names = {p.name for p in report.figures}
+    assert {"basin_fractions.png", "atlas_share_multistable.png"} <= names
+    assert "several coexisting attractor families" not in report.index.read_text()
     # Kill after the first shard, resume: the same basins table.
     import shutil
 

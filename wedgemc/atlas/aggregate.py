@@ -7,8 +7,9 @@ centre), ``a_low`` and ``a_high`` (edges); then ``count``, ``stuck_prone_fractio
 :mod:`wedgemc.atlas.verdicts`), ``mean_stuck_fraction``, ``mean_stick_fraction``,
 ``mean_n_impacts``, ``dominant_structure`` (the most frequent ``structure_family``, ties
 to the alphabetically first) and ``dominant_structure_share``, ``n_structures`` (distinct
-families of the identified attractors — periodic and ``NM`` rows — in the cell: the
-multistability count) and one ``share_<status>`` column per status of
+families of the identified attractors — periodic and ``NM`` rows — in the cell, whose
+instances have *different* parameters: not a count of coexisting attractors; that is
+``max_attractors`` / ``share_multistable`` of a ``[basins]`` study) and one ``share_<status>`` column per status of
 :class:`wedgemc.contract.status.Status`. Every share ``s`` is followed by ``s_low`` and ``s_high``,
 its Jeffreys interval at ``[atlas] confidence`` (:mod:`wedgemc.atlas.intervals`); every
 mean ``m`` by ``m_se``, its standard error. Means skip NaN; an empty cell has
@@ -337,12 +338,20 @@ def write_atlas(frame: pd.DataFrame, path: Path, axes: Sequence[AtlasAxis], conf
 def build_atlas(config: StudyConfig, folder: Path, paths: Sequence[Path]) -> Path:
     """Aggregate the shards ``paths`` of a study onto its ``[atlas]`` and write ``atlas/atlas.parquet``.
 
-    The verdicts use ``[report] stuck_free_threshold`` (its default when the study has no
+    With ``[basins]`` the per-point columns of :func:`wedgemc.atlas.basins.basin_cell_columns`
+    are added (from ``basins/``, written first). The verdicts use ``[report] stuck_free_threshold`` (its default when the study has no
     ``[report]``), the intervals ``[atlas] confidence``.
     """
     axes = atlas_axes(config, paths)
     confidence, threshold = atlas_levels(config)
     frame = aggregate_atlas(paths, axes, confidence=confidence, threshold=threshold)
+    if config.basins is not None:
+        from wedgemc.atlas.basins import basin_cell_columns, read_basins
+
+        basins = read_basins(Path(folder))
+        if len(basins):
+            for name, values in basin_cell_columns(basins, axes, len(frame), confidence).items():
+                frame[name] = values
     return write_atlas(frame, Path(folder) / ATLAS_DIR / ATLAS_FILE, axes, config.sha256(), confidence=confidence,
                        threshold=threshold)
 

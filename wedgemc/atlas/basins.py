@@ -204,6 +204,32 @@ def build_basins(config: "StudyConfig", folder: Path, paths: Sequence[Path]) -> 
     return write_basins(table, folder, max(1, config.execution.batch_size // k))
 
 
+def basin_cell_columns(basins: pd.DataFrame, axes: Sequence, n_cells: int, confidence: float) -> dict[str, np.ndarray]:
+    """The atlas' per-point columns of a ``[basins]`` study, one value per cell (README, *Basins*).
+
+    Aggregated per point first: ``points`` (parameter points in the cell), ``max_attractors``
+    (most attractors at one point), ``share_multistable`` with its interval (share of the
+    points with two or more attractors) and ``mean_stuck_basin_fraction`` (mean over the
+    points of their stuck basin fraction). ``axes`` are :class:`wedgemc.atlas.aggregate.AtlasAxis`.
+    """
+    per_point = basins.groupby("point_id").first()
+    shape = tuple(axis.bins for axis in axes)
+    index = [axis.index(per_point[axis.name].to_numpy(float)) for axis in axes]
+    cell = np.ravel_multi_index(index, shape) if len(per_point) else np.zeros(0, np.int64)
+    points = np.bincount(cell, minlength=n_cells)
+    multi = np.bincount(cell, weights=(per_point["n_attractors"] >= 2).to_numpy(float), minlength=n_cells)
+    most = np.zeros(n_cells, np.int32)
+    np.maximum.at(most, cell, per_point["n_attractors"].to_numpy(np.int32))
+    stuck = np.bincount(cell, weights=per_point["stuck_basin_fraction"].to_numpy(float), minlength=n_cells)
+    low, high = jeffreys_interval(multi, points, confidence)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = np.where(points > 0, multi / np.where(points > 0, points, 1), np.nan)
+        mean_stuck = np.where(points > 0, stuck / np.where(points > 0, points, 1), np.nan)
+    return {"points": points.astype(np.int64), "max_attractors": most, "share_multistable": share,
+            "share_multistable_low": low, "share_multistable_high": high,
+            "mean_stuck_basin_fraction": mean_stuck}
+
+
 def read_basins(folder: Path) -> pd.DataFrame:
     """All ``basins/part-*.parquet`` of a study folder as one table (empty when there are none)."""
     parts = sorted((Path(folder) / "basins").glob("part-*.parquet"))
@@ -239,5 +265,5 @@ def write_basins(table: pd.DataFrame, folder: Path, points_per_part: int) -> lis
     return paths
 
 
-__all__ = ["BASIN_INPUT_COLUMNS", "build_basins", "read_basins", "DEFAULT_MATCH_TOL", "identify_attractors", "match_along_sweep",
+__all__ = ["BASIN_INPUT_COLUMNS", "basin_cell_columns", "build_basins", "read_basins", "DEFAULT_MATCH_TOL", "identify_attractors", "match_along_sweep",
            "natural_length", "point_attractors", "scaled_distance", "write_basins"]

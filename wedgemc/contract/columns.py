@@ -130,6 +130,12 @@ ATLAS: tuple[Column, ...] = (
     _c("dominant_structure_share_high", "float64", "1", "upper end of the share's binomial interval"),
     _c("n_structures", "int32", "", "distinct structure families among the cell's settled instances "
        "(different parameters: not coexistence)"),
+    _c("points", "int64", "", "parameter points in the cell ([basins])"),
+    _c("max_attractors", "int32", "", "most attractors at one parameter point of the cell ([basins])"),
+    _c("share_multistable", "float64", "1", "share of the cell's points with two or more attractors ([basins])"),
+    _c("share_multistable_low", "float64", "1", "lower end of its interval (Jeffreys)"),
+    _c("share_multistable_high", "float64", "1", "upper end of its interval (Jeffreys)"),
+    _c("mean_stuck_basin_fraction", "float64", "1", "mean stuck_basin_fraction of the cell's points ([basins])"),
     _c("share_{status}", "float64", "1", "share of the cell's instances with this status"),
     _c("share_{status}_low", "float64", "1", "lower end of the status share's binomial interval"),
     _c("share_{status}_high", "float64", "1", "upper end of the status share's binomial interval"),

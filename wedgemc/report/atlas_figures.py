@@ -69,6 +69,14 @@ QUANTITIES: dict[str, tuple[str, str, str]] = {
                             "mean stuck fraction of the period", "OrRd"),
 }
 
+#: Atlas quantities of a ``[basins]`` study (the per-point columns), drawn like :data:`QUANTITIES`.
+BASIN_QUANTITIES: dict[str, tuple[str, str, str]] = {
+    "share_multistable": ("Multistability: share of the parameter points with two or more attractors",
+                          "share of multistable points", "Purples"),
+    "mean_stuck_basin_fraction": ("Basins: share of initial states that end on a stuck-prone attractor",
+                                  "mean stuck basin fraction", "YlOrRd"),
+}
+
 
 # --- grid helpers --------------------------------------------------------------------------
 
@@ -179,7 +187,7 @@ def plot_atlas_quantity(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], quantity
     atlas, axes
         The atlas table and its axes (:func:`wedgemc.atlas.aggregate.aggregate_atlas`).
     quantity
-        A key of :data:`QUANTITIES`.
+        A key of :data:`QUANTITIES` or :data:`BASIN_QUANTITIES`.
     path
         PNG to write.
     units
@@ -197,7 +205,7 @@ def plot_atlas_quantity(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], quantity
     -------
     pathlib.Path
     """
-    title, label, cmap_name = QUANTITIES[quantity]
+    title, label, cmap_name = {**QUANTITIES, **BASIN_QUANTITIES}[quantity]
     fixed = dict(fixed or {})
     cmap = colormaps[cmap_name].with_extremes(bad=style.EMPTY_CELL_COLOR)
     values = _grid(atlas, axes, quantity)
@@ -206,7 +214,8 @@ def plot_atlas_quantity(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], quantity
         verdicts = _verdict_grid(atlas, axes)
     # A share of instances spans 0..1 in every study (maps compare); a mean stuck fraction
     # rarely passes 0.3, so its scale ends at the data (rounded up to a tenth).
-    top = 1.0 if quantity == "stuck_prone_fraction" else _round_up(values)
+    top = 1.0 if quantity in ("stuck_prone_fraction", "share_multistable", "mean_stuck_basin_fraction") \
+        else _round_up(values)
     levels = _levels_text(threshold, confidence)
     if len(axes) == 1:
         bounds = None
@@ -508,8 +517,10 @@ def plot_structure_map(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], colors: s
     """The dominant mapping-structure family of every atlas cell (categorical).
 
     Colours come from ``colors`` (the same family has the same colour in every figure);
-    the legend lists the families shown, STUCK ones marked; cells where several families
-    of attractors coexist (``n_structures >= 2``: multistability) carry a dot. With one
+    the legend lists the families shown, STUCK ones marked; with ``[basins]`` the cells
+    with a point where two or more attractors coexist at the same parameters
+    (``max_attractors >= 2``) carry a dot (a cell's families at *different* parameters,
+    ``n_structures``, are not coexistence and get none). With one
     axis the figure stacks the share of *every* family in each cell when ``instances``
     (``structure_family`` and the axis column) are given — coexisting motions side by
     side — else one bar per cell, the dominant family's share.
@@ -540,7 +551,8 @@ def plot_structure_map(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], colors: s
     palette = [colors.color(k) for k in shown] or ["#FFFFFF"]
     cmap = ListedColormap(palette).with_extremes(bad=style.EMPTY_CELL_COLOR)
     norm = BoundaryNorm(np.arange(len(palette) + 1) - 0.5, len(palette))
-    multi = _grid(atlas, axes, "n_structures") >= 2
+    multi = (_grid(atlas, axes, "max_attractors") >= 2 if "max_attractors" in atlas
+             else np.zeros(tuple(a.bins for a in axes), bool))
     share = _grid(atlas, axes, "dominant_structure_share")
     if len(axes) == 1:
         fig = style.new_figure(8.6, 4.0)
@@ -595,7 +607,7 @@ def plot_structure_map(atlas: pd.DataFrame, axes: Sequence[AtlasAxis], colors: s
     handles = [Patch(facecolor=colors.color(k), edgecolor="none", label=colors.label(k)) for k in shown]
     if multi.any():
         handles.append(Line2D([], [], linestyle="none", marker="o", markersize=4, color="#1A1A1A",
-                              label="several attractors coexist"))
+                              label="attractors coexist at one point (basins)"))
     if len(axes) > 1 and (atlas["count"] == 0).any():
         handles.append(Patch(facecolor=style.EMPTY_CELL_COLOR, edgecolor="#CCCCCC", label="no instances"))
     one_axis_stacked = len(axes) == 1 and instances is not None

@@ -116,7 +116,9 @@ def build_report(folder: str | Path, config: StudyConfig | None = None) -> Repor
                                                       context=context, fixed=fixed, instances=data.instances),
             ("Share of every mapping-structure family along the axis" if len(data.axes) == 1 else
              "Most frequent mapping-structure family per cell")
-            + "; dots mark cells with several coexisting attractor families.")
+            + ("; dots mark cells with a parameter point where several attractors coexist (from [basins])."
+               if "max_attractors" in data.atlas else "."))
+        _basins(data, out, context, fixed, atlas_s, add)
     else:
         atlas_s.paragraphs.append("No atlas: nothing is varied in this study.")
     _bifurcation(data, out, context, sweep_s, add, report)
@@ -133,6 +135,31 @@ def build_report(folder: str | Path, config: StudyConfig | None = None) -> Repor
 
 
 # --- parts -------------------------------------------------------------------------------------
+def _basins(data, out: Path, context: str, fixed: dict, section, add) -> None:
+    """Basin figures of a ``[basins]`` study: multistable points, stuck basins, fractions along a sweep."""
+    if data.atlas is None or "max_attractors" not in data.atlas:
+        return
+    from wedgemc.atlas.basins import read_basins
+    from wedgemc.report import basin_figures
+
+    for quantity, caption in (
+            ("share_multistable", "Share of the parameter points of each cell where two or more attractors "
+                                  "coexist (different initial states, same parameters)."),
+            ("mean_stuck_basin_fraction", "Mean share of the initial states that end on a stuck-prone "
+                                          "attractor (stuck basin fraction).")):
+        add(section, atlas_figures.plot_atlas_quantity(
+            data.atlas, data.axes, quantity, out / f"atlas_{quantity}.png", units=data.units, context=context,
+            fixed=fixed), caption)
+    basins = read_basins(data.folder)
+    if len(data.axes) == 1 and len(basins) and data.axes[0].name in basins:
+        add(section, basin_figures.plot_basin_fractions(basins, data.axes[0].name, data.colors,
+                                                        out / "basin_fractions.png", units=data.units,
+                                                        context=context),
+            "Basin fraction of every attractor against the parameter, with its interval; one line per "
+            "attractor matched along the sweep (global_attractor), coloured by structure family.")
+
+
+
 
 
 def _bifurcation(data: StudyData, out: Path, context: str, section: Section, add, report: Report) -> None:

@@ -287,6 +287,7 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
         manifest.write()
         raise
     complete = len(manifest.shards) == manifest.n_shards
+    _write_basins(config, folder, manifest)  # before the atlas, which reads it
     atlas = None
     if config.atlas is not None and manifest.shards:
         from wedgemc.atlas.aggregate import build_atlas
@@ -294,7 +295,6 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
         paths = [folder / manifest.shards[i].path for i in sorted(manifest.shards)]
         atlas = build_atlas(config, folder, paths)
         manifest.atlas = str(atlas.relative_to(folder))
-    _write_basins(config, folder, manifest)
     sensitivity = _write_sensitivity(config, folder, manifest, complete)
     manifest.state = "complete" if complete else ("failed" if failures else "incomplete")
     run["finished"] = manifest.finished = utc_now()
