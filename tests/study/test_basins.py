@@ -55,6 +55,21 @@ def test_a_period_shifted_cycle_is_one_attractor():
     assert identify_attractors(pd.DataFrame(runs), 1e-6).tolist() == [0, 0, 0]
 
 
+def test_unsettled_runs_are_listed_but_not_counted():
+    runs = [_run("P_{5}", (0.0,) * 4, 0), {**_run("unconverged", (0.3,) * 4, 1), "status": "unconverged"}]
+    table = point_attractors(pd.DataFrame(runs), 2, 0.02, 0.95)
+    assert table["settled"].tolist() == [True, False] and table["n_attractors"].tolist() == [1, 1]
+
+
+def test_example_study_is_documented():
+    text = STUDY.read_text()
+    header = [line for line in text.splitlines()[:20] if line.startswith("#")]
+    assert len(header) >= 5 and "Question" in "\n".join(header)
+    assert "wedgemc study studies/generic_basins_omega.toml" in text
+    config = load_config(STUDY)
+    assert config.basins is not None and config.basins.initial_states >= 16 and config.atlas is not None
+
+
 def test_basin_fractions_and_sweep_labels():
     runs = [_run("P_{5}", (0.0,) * 4, i) for i in range(3)] + [_run("P_{5^3}", (1.0, 0, 0, 0), 3)]
     runs += [_run("P_{5}", (0.01, 0, 0, 0), 4 + i) for i in range(4)]

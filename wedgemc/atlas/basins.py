@@ -39,6 +39,9 @@ BASIN_INPUT_COLUMNS: tuple[str, ...] = (
 _STATE = ("strobe_x1", "strobe_y1", "strobe_x2", "strobe_y2")
 _VELOCITY = np.array([False, True, False, True])
 
+#: Statuses whose runs identify an attractor (the others did not settle within the window).
+SETTLED_STATUSES: tuple[str, ...] = ("periodic", "no_motion")
+
 #: Floor of the attractor size, as a fraction of the natural length.
 SIZE_FLOOR = 1e-3
 
@@ -119,9 +122,12 @@ def point_attractors(runs: pd.DataFrame, initial_states: int, state_tol: float, 
         low, high = jeffreys_interval(counts, np.full(n_attr, n_runs), confidence)
         first = [int(np.flatnonzero(labels == a)[0]) for a in range(n_attr)]
         lead = rows.iloc[first]
+        # Only settled runs (periodic, no_motion) identify an attractor; unsettled groups are listed, not counted.
+        settled = lead["status"].astype(str).isin(SETTLED_STATUSES).to_numpy()
         parts.append(pd.DataFrame({
             "point_id": np.full(n_attr, p, np.int64), "attractor_id": np.arange(n_attr, dtype=np.int32),
-            "n_attractors": np.full(n_attr, n_attr, np.int32), "runs": np.full(n_attr, n_runs, np.int64),
+            "n_attractors": np.full(n_attr, int(settled.sum()), np.int32), "settled": settled,
+            "runs": np.full(n_attr, n_runs, np.int64),
             "structure": lead["structure"].astype(str).to_numpy(),
             "structure_family": lead["structure_family"].astype(str).to_numpy(),
             "status": lead["status"].astype(str).to_numpy(),
