@@ -7,8 +7,9 @@ the same ``structure_family`` and their representative stroboscopic states
 (``strobe_x1 .. strobe_y2``, the mean over one attractor period, so the same whatever point
 of a period-q cycle a run ended on) agree within ``state_tol`` times the attractor's size
 per coordinate: positions within ``state_tol * S``, velocities within
-``state_tol * S * Omega``, ``S = max(x1 range of either run, L)``... with the floor ``L`` the
-point's natural length times ``1e-3`` (so two rest states are compared at a sensible scale).
+``state_tol * S * Omega``, with ``S`` the larger ``x1_max - x1_min`` of the two runs, floored
+at ``1e-3 L`` (``L`` the natural length, :func:`natural_length`), so that two rest states are
+compared at a sensible scale.
 The same word at a different state is a different attractor.
 
 Across a sweep, attractors of neighbouring points are matched (:func:`match_along_sweep`)
@@ -87,9 +88,8 @@ def identify_attractors(rows: pd.DataFrame, state_tol: float) -> np.ndarray:
         for label, j in enumerate(leaders):
             if families[j] != families[i]:
                 continue
-            both_finite = np.isfinite(states[i]).all() and np.isfinite(states[j]).all()
-            if not both_finite and not (np.isfinite(states[i]).all() or np.isfinite(states[j]).all()):
-                labels[i] = label
+            if not (np.isfinite(states[i]).any() or np.isfinite(states[j]).any()):
+                labels[i] = label  # two runs without a finite state (diverged): one group
                 break
             if scaled_distance(states[i], states[j], max(sizes[i], sizes[j]), omega[i]) <= state_tol:
                 labels[i] = label
@@ -100,15 +100,13 @@ def identify_attractors(rows: pd.DataFrame, state_tol: float) -> np.ndarray:
     return labels
 
 
-def point_attractors(runs: pd.DataFrame, initial_states: int, state_tol: float, confidence: float,
-                     stuck_prone_families: Sequence[str] = ()) -> pd.DataFrame:
+def point_attractors(runs: pd.DataFrame, initial_states: int, state_tol: float, confidence: float) -> pd.DataFrame:
     """One row per attractor of every point: the ``basins/`` table before sweep matching.
 
     ``runs`` holds :data:`BASIN_INPUT_COLUMNS` of whole points (``initial_states`` runs
     each, any order). Columns as :data:`wedgemc.contract.columns.BASINS` less
     ``global_attractor``.
     """
-    del stuck_prone_families
     runs = runs.sort_values("instance_id", kind="stable")
     point = runs["instance_id"].to_numpy(np.int64) // initial_states
     parts = []
