@@ -293,6 +293,7 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
         manifest.write()
         raise
     complete = len(manifest.shards) == manifest.n_shards
+    _write_basins(config, folder, manifest)  # before the atlas, which reads it
     atlas = None
     if config.atlas is not None and manifest.shards:
         from wedgemc.atlas.aggregate import build_atlas
@@ -313,6 +314,15 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
         raise StudyError(failures[0].describe() + f"; {len(manifest.shards)} of {manifest.n_shards} shards are "
                          f"on disk in {folder} (fix the cause, then run again with --resume)", summary)
     return summary
+
+
+def _write_basins(config: StudyConfig, folder: Path, manifest: Manifest) -> None:
+    """``basins/`` tables when asked for (``[basins]``): rebuilt from the shards on disk, so a resume completes them."""
+    if config.basins is None or not manifest.shards:
+        return
+    from wedgemc.atlas.basins import build_basins
+
+    build_basins(config, folder, [folder / manifest.shards[i].path for i in sorted(manifest.shards)])
 
 
 def _write_sensitivity(config: StudyConfig, folder: Path, manifest: Manifest, complete: bool) -> Path | None:
