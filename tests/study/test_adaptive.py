@@ -207,3 +207,51 @@ def test_runner_refuses_an_adaptive_config_and_points_to_the_adaptive_driver(tmp
     with pytest.raises(ConfigError, match="run_adaptive_study"):
         runner.run_study(parse_config(adaptive_data()), output=tmp_path / "out", engine=ENGINE, quiet=True)
     assert not (tmp_path / "out").exists()
+
+
+# --------------------------------------------------------------------------- with [basins]
+def basins_adaptive_data() -> dict:
+    """The adaptive study with K = 2 initial states per point: budget and cells count points."""
+    return adaptive_data(study={"instances": 16}, basins={"initial_states": 2},
+                         integrate={"transient_periods": 12, "record_periods": 8, "steps_per_period": 64},
+                         adaptive={"budget": 64, "rounds": 2, "max_depth": 1, "instances_per_cell": 6},
+                         execution={"batch_size": 20})
+
+
+@pytest.fixture(scope="module")
+def basins_runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("adaptive_basins")
+    outs = []
+    for name in ("a", "b"):
+        summary = run_study(parse_config(basins_adaptive_data()), output=base / name, engine=ENGINE, quiet=True)
+        outs.append((summary, base / name))
+    return outs
+
+
+def test_adaptive_basins_expands_points_deterministically_and_counts_leaves_in_points(basins_runs):
+    from wedgemc.atlas.basins import read_basins, point_leaf_rows
+    from wedgemc.atlas.leaves import LEAF_ROW_COLUMNS
+
+    (first, a), (second, b) = basins_runs
+    assert first.complete and second.complete
+    pd.testing.assert_frame_equal(sorted_instances(a), sorted_instances(b))
+    pd.testing.assert_frame_equal(leaves_of(a), leaves_of(b))
+    runs = sorted_instances(a)
+    k = 2
+    assert len(runs) % k == 0 and len(runs) // k <= 64  # the budget counts points
+    assert len(runs) > 16 * k  # the refinement added points
+    # The K states of a point share every parameter and differ in their initial state.
+    point = runs["instance_id"] // k
+    assert (runs.groupby(point)[["theta", "mu", "Omega"]].nunique() == 1).all().all()
+    assert (runs.groupby(point)["x1_0"].nunique() == k).all()
+    # basins/ has a row for every point, refined rounds included.
+    basins = read_basins(a)
+    assert sorted(basins["point_id"].unique()) == sorted(point.unique())
+    # Leaf counts are points, and a point is stuck-prone when any of its states is.
+    leaves = leaves_of(a)
+    assert leaves["count"].sum() == len(runs) // k
+    per_point = point_leaf_rows(runs, k, list(dict.fromkeys(["theta", "mu", *LEAF_ROW_COLUMNS])))
+    assert len(per_point) == len(runs) // k
+    assert per_point["stuck_prone"].tolist() == runs.groupby(point)["stuck_prone"].any().tolist()
+    stuck_points = (leaves["count"] * leaves["stuck_prone_fraction"].fillna(0)).round().sum()
+    assert stuck_points == per_point["stuck_prone"].sum()

@@ -234,6 +234,42 @@ def basin_cell_columns(basins: pd.DataFrame, axes: Sequence, n_cells: int, confi
             "mean_stuck_basin_fraction": mean_stuck}
 
 
+def point_leaf_rows(runs: pd.DataFrame, initial_states: int, columns: Sequence[str]) -> pd.DataFrame:
+    """One row per parameter point of the instance rows ``runs`` (whole points only), same columns.
+
+    The per-point aggregates an adaptive ``[basins]`` study counts (README, *Adaptive
+    refinement*): ``stuck_prone`` is true when any initial state of the point is
+    stuck-prone; ``structure_family`` is the family most of its states end on (ties: the
+    lowest state index) and ``status`` that of its first state with it; ``mean_*`` source
+    columns (``stuck_fraction`` ...) are means over the states; the other columns (the
+    parameters, equal for every state) are the first state's.
+    """
+    if runs.empty:
+        return runs.loc[:, list(columns)]
+    runs = runs.sort_values("instance_id", kind="stable").reset_index(drop=True)
+    point = runs["instance_id"].to_numpy(np.int64) // initial_states
+    whole = np.bincount(point)[point] == initial_states
+    runs, point = runs[whole].reset_index(drop=True), point[whole]
+    if runs.empty:
+        return runs.loc[:, list(columns)]
+    groups = runs.groupby(point, sort=True)
+    out = groups[[c for c in columns if c not in _AGGREGATED]].first()
+    out["stuck_prone"] = groups["stuck_prone"].agg(lambda v: bool(np.asarray(v, bool).any()))
+    for name in ("stuck_fraction", "stick_fraction", "n_impacts"):
+        if name in columns:
+            out[name] = groups[name].mean()
+    family = runs["structure_family"].astype(str)
+    counts = family.groupby([point, family]).transform("size").to_numpy()
+    # Most frequent family per point, ties to the lowest state: the first run with the largest count.
+    best = pd.Series(counts).groupby(point).idxmax().to_numpy()
+    out["structure_family"] = family.to_numpy()[best]
+    out["status"] = runs["status"].astype(str).to_numpy()[best]
+    return out.reset_index(drop=True).loc[:, list(columns)]
+
+
+_AGGREGATED = ("stuck_prone", "stuck_fraction", "stick_fraction", "n_impacts", "structure_family", "status")
+
+
 def read_basins(folder: Path) -> pd.DataFrame:
     """All ``basins/part-*.parquet`` of a study folder as one table (empty when there are none)."""
     parts = sorted((Path(folder) / "basins").glob("part-*.parquet"))
@@ -270,4 +306,4 @@ def write_basins(table: pd.DataFrame, folder: Path, points_per_part: int) -> lis
 
 
 __all__ = ["BASIN_INPUT_COLUMNS", "basin_cell_columns", "build_basins", "read_basins", "DEFAULT_MATCH_TOL", "identify_attractors", "match_along_sweep",
-           "natural_length", "point_attractors", "scaled_distance", "write_basins"]
+           "natural_length", "point_attractors", "point_leaf_rows", "scaled_distance", "write_basins"]

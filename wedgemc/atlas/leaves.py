@@ -31,7 +31,7 @@ __all__ = ["LEAF_ROW_COLUMNS", "LeafGrid", "Leaves", "leaf_counters", "leaf_fram
            "split_leaves"]
 
 #: Columns a row stream must carry for :func:`leaf_counters` (besides the axis columns):
-#: per instance today, per parameter point (basin aggregates) tomorrow, same names.
+#: per instance, or per parameter point with ``[basins]`` (:func:`wedgemc.atlas.basins.point_leaf_rows`).
 LEAF_ROW_COLUMNS: tuple[str, ...] = ("status", "structure_family", "stuck_prone", *_MEAN_COLUMNS.values())
 
 

@@ -21,6 +21,10 @@ resumed study replays the rounds from the shards on disk: every decision is a fu
 of the finished shards, so it plans the same rounds and computes only what is missing;
 the leaf table does not depend on batch size or interruptions.
 
+With ``[basins]`` the budget, the cell sizes and the leaf counts are parameter points, each
+expanded to ``K`` instances (:func:`round_samples`, :func:`leaf_row_batches`); ``basins/``
+is written for every point.
+
 Outputs: ``atlas/leaves.parquet`` (the leaf table, :data:`wedgemc.contract.columns.LEAVES`)
 and ``atlas/atlas.parquet`` (the root grid over every instance, as without ``[adaptive]``).
 """
@@ -42,6 +46,7 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
+from wedgemc.atlas.basins import build_basins, point_leaf_rows
 from wedgemc.atlas.aggregate import ATLAS_DIR, ATLAS_METADATA_KEY, AtlasAxis, atlas_axes, atlas_levels, build_atlas
 from wedgemc.atlas.leaves import (
     LEAF_ROW_COLUMNS, LeafGrid, Leaves, _none_for_missing, leaf_counters, leaf_frame, leaves_to_refine, split_leaves,
@@ -59,7 +64,7 @@ from wedgemc.study.manifest import (
     open_study_folder, shard_identity, utc_now,
 )
 from wedgemc.study.progress import ProgressArgument, make_progress
-from wedgemc.study.sampling import _fill_initial, sample_instances, transform, validate_samples
+from wedgemc.study.sampling import _fill_initial, equilibrium_arrays, sample_instances, transform, validate_samples
 
 __all__ = ["LEAVES_FILE", "RoundPlan", "leaf_table", "leaf_row_batches", "plan_round", "read_leaves", "round_samples", "run_adaptive_study",
            "study_leaf_grid", "target_per_cell"]
@@ -163,7 +168,13 @@ def study_leaf_grid(config: StudyConfig) -> LeafGrid:
 
 def round_samples(config: StudyConfig, grid: LeafGrid, round_index: int,
                   tasks: tuple[tuple[int, tuple[int, ...], int], ...], start: int) -> pd.DataFrame:
-    """The instances of a refinement round, ids ``start ..``, in task order (module docstring)."""
+    """The instances of a refinement round, ids ``start ..``, in task order (module docstring).
+
+    With ``[basins]`` a task's count is parameter *points*: each point is expanded to
+    ``K`` consecutive instances (state ``i % K`` of point ``i // K``, ``start`` a multiple
+    of ``K``) whose initial states are drawn as in any basins study
+    (:func:`wedgemc.study.basin_states.draw_initial_states`, keyed by seed and instance id).
+    """
     names = [spec.name for spec in config.vary]
     axis_dims = [names.index(axis.name) for axis in grid.axes]
     roots = np.array([axis.bins for axis in grid.axes], dtype=float)
@@ -176,6 +187,8 @@ def round_samples(config: StudyConfig, grid: LeafGrid, round_index: int,
             u[:, dim] = (coords[j] + u[:, dim]) / cells[j]
         blocks.append(u)
     u = np.concatenate(blocks) if blocks else np.empty((0, len(names)))
+    k = config.basins.initial_states if config.basins is not None else 1
+    u = np.repeat(u, k, axis=0)  # the K initial states of a point share its parameters
     total = len(u)
     columns: dict[str, np.ndarray] = {"instance_id": np.arange(start, start + total, dtype=np.int64)}
     base = config.params.as_dict()
@@ -183,7 +196,14 @@ def round_samples(config: StudyConfig, grid: LeafGrid, round_index: int,
         columns[name] = np.full(total, base[name], dtype=float)
     for j, spec in enumerate(config.vary):
         columns[spec.name] = transform(spec, u[:, j])
-    _fill_initial(columns, config, set(names), total)
+    if config.basins is None:
+        _fill_initial(columns, config, set(names), total)
+    else:
+        from wedgemc.study.basin_states import draw_initial_states
+
+        equilibrium = equilibrium_arrays({name: columns[name] for name in PARAMETER_NAMES})
+        columns.update(draw_initial_states(config.basins, config.study.seed, start, columns, equilibrium,
+                                           transform))
     return prepare_table(pd.DataFrame(columns))
 
 
@@ -196,9 +216,7 @@ def _batches(paths: list[Path], columns: list[str]) -> Iterator[pa.RecordBatch]:
 def leaf_table(config: StudyConfig, grid: LeafGrid, leaves: Leaves, paths: list[Path]) -> pd.DataFrame:
     """The leaf table of ``leaves`` over the instance shards ``paths``.
 
-    The seam for ``[basins]``: :func:`~wedgemc.atlas.leaves.leaf_counters` takes any row
-    stream with the atlas columns; with several initial states per point, pass the
-    per-point aggregates here instead of the instances.
+    With ``[basins]`` the rows are parameter points (:func:`leaf_row_batches`).
     """
     confidence, threshold = atlas_levels(config)
     counters = leaf_counters(grid, leaves, leaf_row_batches(config, grid, paths))
@@ -208,19 +226,26 @@ def leaf_table(config: StudyConfig, grid: LeafGrid, leaves: Leaves, paths: list[
 def leaf_row_batches(config: StudyConfig, grid: LeafGrid, paths: list[Path]) -> Iterator[pa.RecordBatch]:
     """The rows the leaf statistics count: the instance shards' atlas columns.
 
-    This is the one place that decides what a row is. With several initial states per
-    parameter point (``[basins]``), a leaf must count per-point aggregates (one row per
-    point with the same columns, :data:`~wedgemc.atlas.leaves.LEAF_ROW_COLUMNS`) rather than
-    the instances; such a stream plugs in here unchanged for the rest of the refinement.
+    This is the one place that decides what a row is. With ``[basins]`` a row is a
+    parameter point (:func:`wedgemc.atlas.basins.point_leaf_rows`: stuck-prone when any of
+    its initial states is), so a leaf's count, shares and verdict are about points.
     """
-    del config  # the instance table is the only row source today
     columns = list(dict.fromkeys([a.name for a in grid.axes] + list(LEAF_ROW_COLUMNS)))
-    return _batches(paths, columns)
+    if config.basins is None:
+        return _batches(paths, columns)
+    if not paths:
+        return iter(())
+    runs = ds.dataset([str(p) for p in paths], format="parquet").to_table(columns=["instance_id", *columns])
+    points = point_leaf_rows(runs.to_pandas(), config.basins.initial_states, columns)
+    return iter(pa.Table.from_pandas(points, preserve_index=False).to_batches())
 
 
-def _fine_points(grid: LeafGrid, paths: list[Path]) -> np.ndarray:
-    parts = [grid.fine_index([b.column(a.name).to_numpy(zero_copy_only=False) for a in grid.axes])
-             for b in _batches(paths, [a.name for a in grid.axes])]
+def _fine_points(grid: LeafGrid, paths: list[Path], states: int = 1) -> np.ndarray:
+    """Finest-grid coordinates of every parameter point (state 0 of each with ``states`` per point)."""
+    parts = []
+    for b in _batches(paths, list(dict.fromkeys(["instance_id", *(a.name for a in grid.axes)]))):
+        first = b.column("instance_id").to_numpy(zero_copy_only=False) % states == 0
+        parts.append(grid.fine_index([b.column(a.name).to_numpy(zero_copy_only=False)[first] for a in grid.axes]))
     return np.concatenate(parts) if parts else np.empty((0, len(grid.axes)), np.int64)
 
 
@@ -328,7 +353,8 @@ def run_adaptive_study(config: StudyConfig, output: str | Path | None = None, *,
     previous = {i: r for i, r in manifest.shards.items() if i in on_disk}
     manifest.state, manifest.finished, manifest.shards = "running", None, {}
     started = time.perf_counter()
-    bar = make_progress(config.adaptive.budget, 0, progress, quiet, label=config.study.name)
+    states = config.basins.initial_states if config.basins is not None else 1
+    bar = make_progress(config.adaptive.budget * states, 0, progress, quiet, label=config.study.name)
     state = _Run(config, folder, manifest, engine, on_disk, bar, run, [], previous)
     try:
         with bar:
@@ -350,6 +376,8 @@ def run_adaptive_study(config: StudyConfig, output: str | Path | None = None, *,
     if paths:
         frame = leaf_table(config, grid, leaves, paths)
         _write_leaves(frame, grid, folder, config)
+        if config.basins is not None:
+            build_basins(config, folder, paths)  # before the atlas, which reads it
         atlas = build_atlas(config, folder, paths)
         manifest.atlas = str(atlas.relative_to(folder))
         manifest.adaptive.update(leaves=len(leaves), stopped=reason,
@@ -378,6 +406,7 @@ def _rounds(state: _Run, grid: LeafGrid, per_cell: int, first: int) -> tuple[Lea
     config, manifest = state.config, state.manifest
     assert config.adaptive is not None
     batch = manifest.batch_size
+    states = config.basins.initial_states if config.basins is not None else 1  # budget and cells count points
     leaves, tasks = grid.roots(), ()
     start, stop, next_shard, rounds, reason = 0, first, 0, [], "rounds"
     for round_index in range(config.adaptive.rounds + 1):
@@ -397,14 +426,14 @@ def _rounds(state: _Run, grid: LeafGrid, per_cell: int, first: int) -> tuple[Lea
         paths = [state.folder / manifest.shards[i].path for i in sorted(manifest.shards)]
         if round_index == config.adaptive.rounds:
             break
-        plan = plan_round(grid, leaves, leaf_table(config, grid, leaves, paths), _fine_points(grid, paths),
-                          per_cell=per_cell, remaining=config.adaptive.budget - stop,
+        plan = plan_round(grid, leaves, leaf_table(config, grid, leaves, paths), _fine_points(grid, paths, states),
+                          per_cell=per_cell, remaining=config.adaptive.budget - stop // states,
                           families=config.adaptive.families)
         if plan.marked == 0 or (not plan.tasks and len(plan.leaves) == len(leaves)):
             reason = "decided" if not plan.stopped_by_budget else "budget"
             break
         leaves, tasks = plan.leaves, plan.tasks
-        start, stop = stop, stop + plan.instances
+        start, stop = stop, stop + plan.instances * states
     return leaves, reason
 
 

@@ -39,8 +39,8 @@ class AdaptiveSection:
     Attributes
     ----------
     budget
-        Total instances of the study, first pass included (>= ``[study] instances``); the
-        refinement never exceeds it.
+        Total instances of the study (parameter points with ``[basins]``), first pass
+        included (>= ``[study] instances``); the refinement never exceeds it.
     rounds
         Refinement rounds after the first pass (>= 1, default :data:`DEFAULT_ROUNDS`).
     max_depth
