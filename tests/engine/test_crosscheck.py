@@ -51,7 +51,7 @@ def both_engines():
         summary = classify_row(records, k, integrate.record_periods, records.mappings.shape[1], params.period,
                                classify)
         count = min(int(records.flags[k, KernelFlag.EVENTS]), 4096)
-        events = events_frame(records.events[k, :count], params, static_equilibrium(params), integrate)
+        events = events_frame(records.events[k, :count], params, static_equilibrium(params), integrate.transient_periods)
         span = max(int(summary["period"]), 1)
         t_end = prepared["t0"].iloc[k] + (integrate.transient_periods + integrate.record_periods) * params.period
         last = events[events["t"] >= t_end - span * params.period - 1e-12 * t_end]

@@ -15,8 +15,8 @@ import numpy as np
 
 __all__ = [
     "Accumulator", "EVENT_FIELDS", "EventField", "Extreme", "KERNEL_LABEL_PENDING", "KernelFlag", "LABEL_PENDING",
-    "MAPPING_LABELS", "N_ACCUMULATORS", "N_EVENT_FIELDS", "N_EXTREMES", "N_FLAGS", "N_LABELS", "PACK_BASE",
-    "StartKind", "WindowRecords", "mapping_label", "mapping_period", "pack_mapping",
+    "MAPPING_LABELS", "N_ACCUMULATORS", "N_EVENT_FIELDS", "N_EXTREMES", "N_FLAGS", "N_LABELS", "N_SETTLING_FIELDS",
+    "PACK_BASE", "PerPeriodField", "SettlingField", "SettlingRecords", "StartKind", "WindowRecords", "mapping_label", "mapping_period", "pack_mapping",
 ]
 
 #: Mapping labels 0..7 (README, *Mapping labels*); a mapping's label is one of these.
@@ -106,6 +106,47 @@ EventField = IntEnum("EventField", {name.upper(): i for i, name in enumerate(EVE
 EventField.__doc__ = "Columns of an event record (:data:`EVENT_FIELDS`)."
 
 
+class SettlingField(IntEnum):
+    """Columns of the per-instance settling record of an ``"auto"`` transient (int32).
+
+    README, *Settling: the auto transient*; the fields of
+    :class:`wedgemc.reference.settling.SettlingTracker` that the verdict needs."""
+
+    STATES_SEEN = 0      #: index ``n`` of the latest stroboscopic state the rule saw
+    BLOCKS = 1           #: completed blocks of the contraction estimate
+    SETTLED_PERIOD = 2   #: the ``q`` the instance settled on (0: not settled)
+    TRANSIENT_USED = 3   #: first period of the record window (forcing periods before it)
+
+
+N_SETTLING_FIELDS = len(SettlingField)
+
+
+class PerPeriodField(IntEnum):
+    """Columns of the settling rule's per-candidate-period record (float64, one row per ``q``)."""
+
+    RUN = 0        #: consecutive periods with ``m_q <= tol``
+    BLOCK_MAX = 1  #: largest ``m_q`` of the current block
+    LAST = 2       #: latest ``m_q``
+    HISTORY = 3    #: first of the completed block maxima, oldest first (the rest follow)
+
+
+@dataclass
+class SettlingRecords:
+    """What the settling rule leaves per instance (first ``n`` rows valid).
+
+    Attributes
+    ----------
+    fields
+        ``(n, N_SETTLING_FIELDS)`` int32, columns :class:`SettlingField`.
+    per_period
+        ``(n, q_max + 1, HISTORY + blocks kept)`` float64, columns :class:`PerPeriodField`
+        (row ``q``; row 0 unused).
+    """
+
+    fields: np.ndarray
+    per_period: np.ndarray
+
+
 @dataclass
 class WindowRecords:
     """What an engine records per instance over the record window (first ``n`` rows valid).
@@ -128,6 +169,8 @@ class WindowRecords:
         ``(n, N_LABELS)`` counts of every window mapping's label (never forgets).
     events
         ``(n, event_capacity, N_EVENT_FIELDS)`` event records, columns :class:`EventField`.
+    settling
+        The settling rule's record of an ``"auto"`` transient (``None``: a fixed transient).
     """
 
     n: int
@@ -139,3 +182,4 @@ class WindowRecords:
     mappings: np.ndarray
     histogram: np.ndarray
     events: np.ndarray
+    settling: SettlingRecords | None = None

@@ -17,10 +17,14 @@ from wedgemc.contract import records as R
 from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 from wedgemc.engine import layout
 from wedgemc.engine.runtime import ensure_taichi
-from wedgemc.errors import ConfigError
+from wedgemc.reference.settling import HISTORY_BLOCKS, SettlingRule
 
 #: The records of one batch (the contract's layout); kept under its old name.
 BatchRecords = R.WindowRecords
+#: Output arrays of the kernels, in argument order.
+OUTPUTS = ("strobe_mode", "strobe_state", "accumulators", "extremes", "flags", "mappings", "histogram", "events")
+#: Settling buffers of the kernels, in argument order.
+SETTLING = ("settle_ints", "settle_reals", "settle_modes", "settle_states", "settle_ranges", "settle_q")
 
 
 def mapping_capacity(classify: ClassifySettings) -> int:
@@ -28,20 +32,39 @@ def mapping_capacity(classify: ClassifySettings) -> int:
     return int(min(4096, max(256, 32 * classify.max_period)))
 
 
-def require_fixed_transient(integrate: IntegrateSettings) -> None:
-    """The kernel runs fixed transients only: refuse ``transient_periods = "auto"``."""
-    if integrate.auto_transient:
-        raise ConfigError("integrate.transient_periods", integrate.transient_periods,
-                          "an integer number of periods with the Taichi engine (the 'auto' transient is "
-                          "implemented by the reference engine: engine = 'reference' / --engine reference)")
+#: Forcing periods per launch of an ``"auto"`` transient; the unfinished rows are compacted between launches.
+CHUNK_PERIODS = 64
+
+
+def settling_rule(integrate: IntegrateSettings, classify: ClassifySettings) -> SettlingRule:
+    """The settling rule's constants for a run (``Omega`` is per instance, in the constant matrix)."""
+    return SettlingRule.for_instance(classify.max_period, integrate.record_periods, classify.periodicity_tol,
+                                     integrate.max_periods, 1.0)
+
+
+def settling_buffers(rows: int, rule: SettlingRule | None) -> dict[str, np.ndarray]:
+    """The kernel's per-instance settling buffers (``None``: a fixed transient, placeholders)."""
+    q, width = (rule.max_period, HISTORY_BLOCKS) if rule is not None else (1, 1)
+    full = rows if rule is not None else 1
+    return dict(settle_ints=np.zeros((rows, R.N_SETTLING_FIELDS), np.int32), settle_reals=np.zeros((rows, 2)),
+                settle_modes=np.zeros((full, 2 * q + 1), np.int32), settle_states=np.zeros((full, 2 * q + 1, 4)),
+                settle_ranges=np.zeros((full, q, 2)),
+                settle_q=np.zeros((full, q + 1, R.PerPeriodField.HISTORY + width)))
 
 
 class TaichiEngine:
-    """Compiled kernel plus reusable buffers for batches of up to ``batch_size`` instances."""
+    """Compiled kernel plus reusable buffers for batches of up to ``batch_size`` instances.
+
+    A fixed transient is one launch per batch. An ``"auto"`` transient runs in launches of
+    ``chunk_periods`` forcing periods (:func:`wedgemc.engine.kernels.integrate_chunk`);
+    between launches the rows still running are moved to the front and only they are
+    launched again, so a few slow instances never hold the batch. Every row's result is
+    the same whatever the chunking, the batch or the thread count (each row's state is
+    saved exactly between launches; tests/engine/test_settling_kernel.py).
+    """
 
     def __init__(self, integrate: IntegrateSettings, classify: ClassifySettings, arch: str = "cpu",
-                 batch_size: int = 65536, event_capacity: int = 0) -> None:
-        require_fixed_transient(integrate)
+                 batch_size: int = 65536, event_capacity: int = 0, chunk_periods: int = CHUNK_PERIODS) -> None:
         ensure_taichi(arch)
         from wedgemc.engine import kernels
 
@@ -49,8 +72,10 @@ class TaichiEngine:
         self.integrate = integrate
         self.classify = classify
         self.batch_size = batch_size
+        self.chunk_periods = max(1, int(chunk_periods))
         self.event_capacity = max(1, event_capacity)
         self.record_events = event_capacity > 0
+        self.rule = settling_rule(integrate, classify) if integrate.auto_transient else None
         periods = integrate.record_periods
         B = batch_size
         self._buffers = dict(
@@ -61,6 +86,16 @@ class TaichiEngine:
             histogram=np.zeros((B, R.N_LABELS), np.int32),
             events=np.zeros((B, self.event_capacity, R.N_EVENT_FIELDS)),
         )
+        self._settling = settling_buffers(B, self.rule)
+        if self.rule is not None:
+            self._state = dict(real_state=np.zeros((B, len(kernels.REAL_STATE_FIELDS))),
+                               int_state=np.zeros((B, len(kernels.INT_STATE_FIELDS)), np.int32))
+
+    def _rule_args(self) -> tuple:
+        rule = self.rule
+        if rule is None:
+            return (0, 1, 1, 1, 0.5)
+        return (1, rule.max_period, rule.max_periods, rule.block_length, rule.tol)
 
     def run_batch(self, prepared: pd.DataFrame, initial_mode: str = "auto") -> R.WindowRecords:
         """Integrate up to ``batch_size`` prepared rows; returns views into the buffers."""
@@ -68,10 +103,41 @@ class TaichiEngine:
         if n > self.batch_size:
             raise ValueError(f"batch of {n} rows exceeds batch_size = {self.batch_size}")
         consts = np.ascontiguousarray(layout.pack_instances(prepared, self.integrate, initial_mode))
-        if n:
-            b = self._buffers
+        b, st = self._buffers, self._settling
+        if n and self.rule is None:
             self.kernels.integrate_instances(
                 n, self.integrate.transient_periods, self.integrate.record_periods,
-                self.integrate.max_events_per_period, consts, b["strobe_mode"], b["strobe_state"],
-                b["accumulators"], b["extremes"], b["flags"], b["mappings"], b["histogram"], b["events"])
-        return R.WindowRecords(n=n, **{name: array[:n] for name, array in self._buffers.items()})
+                self.integrate.max_events_per_period, consts, *(b[name] for name in OUTPUTS), *self._rule_args(),
+                *(st[name] for name in SETTLING))
+        elif n:
+            self._run_chunked(n, consts)
+        settling = None
+        if self.rule is not None:
+            settling = R.SettlingRecords(fields=st["settle_ints"][:n], per_period=st["settle_q"][:n])
+        return R.WindowRecords(n=n, **{name: array[:n] for name, array in b.items()}, settling=settling)
+
+    def _run_chunked(self, n: int, consts: np.ndarray) -> None:
+        """Launch chunks of periods over the running rows, compacting them to the front."""
+        rows = [consts, *self._buffers.values(), *self._state.values(), *self._settling.values()]
+        running_column = self.kernels.INT_STATE_FIELDS.index("running")
+        order = np.arange(n)  # order[k]: the batch row now held in row k
+        active, start = n, 0
+        last_period = self.integrate.max_periods + self.integrate.record_periods + 8  # CLOSING_PERIODS, and more
+        while active and start <= last_period:
+            self.kernels.integrate_chunk(
+                active, 0, self.integrate.record_periods, self.integrate.max_events_per_period, start,
+                self.chunk_periods, self._state["real_state"], self._state["int_state"], consts,
+                *(self._buffers[name] for name in OUTPUTS), *self._rule_args(),
+                *(self._settling[name] for name in SETTLING))
+            start += self.chunk_periods
+            running = self._state["int_state"][:active, running_column] != 0
+            if running.all():
+                continue
+            perm = np.concatenate([np.flatnonzero(running), np.flatnonzero(~running)])
+            for array in rows:
+                array[:active] = array[:active][perm]
+            order[:active] = order[:active][perm]
+            active = int(running.sum())
+        inverse = np.argsort(order)
+        for array in rows[1:]:
+            array[:n] = array[:n][inverse]

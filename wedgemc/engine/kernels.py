@@ -46,6 +46,9 @@ from wedgemc.engine.kernel_state import (  # noqa: F401
     INT_STATE_FIELDS, REAL_STATE_FIELDS, InstanceState, acceleration, in_window, load_instance, load_state, phase,
     save_state, separation_of, stick_label,
 )
+from wedgemc.engine.settling import (
+    WINDOW_PENDING, SettlingRule, Tracker, begin_tracker, load_tracker, note_segment_x1, observe_period, save_tracker,
+)
 
 NEVER = 2**31 - 1  # a stop period no run reaches
 
@@ -348,10 +351,17 @@ def record_strobe(st: ti.template(), n: ti.i32, strobe_mode: ti.types.ndarray(),
 
 
 @ti.func
-def period_start(st: ti.template(), inst: ti.template(), strobe_mode: ti.types.ndarray(),
-                 strobe_state: ti.types.ndarray(), i: ti.i32):
-    """Head of a forcing period: the window's first strobe; past the window, close or stop."""
+def period_start(st: ti.template(), inst: ti.template(), tr: ti.template(), rule: ti.template(),
+                 strobe_mode: ti.types.ndarray(), strobe_state: ti.types.ndarray(), i: ti.i32):
+    """Head of a forcing period: an ``"auto"`` transient that has settled (or reached the cap)
+    opens its window here; the window's first strobe; past the window, close or stop."""
     st.at_period_start = 0
+    if tr.first == WINDOW_PENDING:
+        if tr.period > 0 or st.j >= rule.max_periods:
+            open_window(st, inst, tr)
+        else:
+            tr.low = st.x1
+            tr.high = st.x1
     if st.j == inst.first_period and st.closing == 0:
         record_strobe(st, 0, strobe_mode, strobe_state, i)
         st.window_mapping = st.n_mappings - 1
@@ -365,13 +375,27 @@ def period_start(st: ti.template(), inst: ti.template(), strobe_mode: ti.types.n
 
 
 @ti.func
-def period_end(st: ti.template(), inst: ti.template(), strobe_mode: ti.types.ndarray(),
-               strobe_state: ti.types.ndarray(), i: ti.i32):
-    """At T: the next period begins; the window's strobe states."""
+def open_window(st: ti.template(), inst: ti.template(), tr: ti.template()):
+    """End an ``"auto"`` transient at the current period (the reference's ``open_window``)."""
+    tr.first = st.j
+    inst.first_period = st.j
+    inst.end_period = st.j + inst.record_periods
+
+
+@ti.func
+def period_end(st: ti.template(), inst: ti.template(), tr: ti.template(), rule: ti.template(),
+               strobe_mode: ti.types.ndarray(), strobe_state: ti.types.ndarray(), settle_modes: ti.types.ndarray(),
+               settle_states: ti.types.ndarray(), settle_ranges: ti.types.ndarray(), settle_q: ti.types.ndarray(),
+               i: ti.i32):
+    """At T: the next period begins; in an ``"auto"`` transient the settling rule sees the
+    strobe state; in the window, the window's strobe states."""
     if st.running != 0 and st.s >= inst.T:
         st.j += 1
         st.at_period_start = 1
-        if st.j > inst.first_period and st.j <= inst.end_period and st.closing == 0:
+        if tr.first == WINDOW_PENDING:
+            observe_period(tr, rule, inst.omega, st.mode, st.x1, st.y1, st.x2, st.y2, settle_modes, settle_states,
+                           settle_ranges, settle_q, i)
+        elif st.j > inst.first_period and st.j <= inst.end_period and st.closing == 0:
             record_strobe(st, st.j - inst.first_period, strobe_mode, strobe_state, i)
 
 
@@ -393,9 +417,12 @@ def begin(inst: ti.template(), accumulators: ti.types.ndarray(), extremes: ti.ty
 
 
 @ti.func
-def finish(st: ti.template(), mappings: ti.types.ndarray(), histogram: ti.types.ndarray(),
+def finish(st: ti.template(), tr: ti.template(), mappings: ti.types.ndarray(), histogram: ti.types.ndarray(),
            events: ti.types.ndarray(), flags: ti.types.ndarray(), i: ti.i32, record_periods: ti.i32):
-    """A never-ended STICK mapping is named by its motion (as the reference does); the flags."""
+    """A never-ended STICK mapping is named by its motion (as the reference does); the flags.
+    A run that ended in an ``"auto"`` transient (diverged, event budget) has its window there."""
+    if tr.first == WINDOW_PENDING:
+        tr.first = st.j
     if st.cur_label == PENDING:
         label_mapping(st, stick_label(st.cur_direction, st.cur_start, END_ZERO_VELOCITY), mappings, histogram,
                       events, i, record_periods)
@@ -408,10 +435,12 @@ def finish(st: ti.template(), mappings: ti.types.ndarray(), histogram: ti.types.
 
 
 @ti.func
-def run_periods(st: ti.template(), inst: ti.template(), stop_period: ti.i32, consts: ti.types.ndarray(),
-                strobe_mode: ti.types.ndarray(), strobe_state: ti.types.ndarray(), accumulators: ti.types.ndarray(),
-                extremes: ti.types.ndarray(), mappings: ti.types.ndarray(), histogram: ti.types.ndarray(),
-                events: ti.types.ndarray(), i: ti.i32):
+def run_periods(st: ti.template(), inst: ti.template(), tr: ti.template(), rule: ti.template(), stop_period: ti.i32,
+                consts: ti.types.ndarray(), strobe_mode: ti.types.ndarray(), strobe_state: ti.types.ndarray(),
+                accumulators: ti.types.ndarray(), extremes: ti.types.ndarray(), mappings: ti.types.ndarray(),
+                histogram: ti.types.ndarray(), events: ti.types.ndarray(), settle_modes: ti.types.ndarray(),
+                settle_states: ti.types.ndarray(), settle_ranges: ti.types.ndarray(), settle_q: ti.types.ndarray(),
+                i: ti.i32):
     """The reference's ``integrate`` loop: one advance and its transition per iteration, until
     the run ends or period ``stop_period`` is about to begin (then ``st`` is a period-boundary
     state that a later launch resumes)."""
@@ -419,7 +448,7 @@ def run_periods(st: ti.template(), inst: ti.template(), stop_period: ti.i32, con
         if st.at_period_start != 0:
             if st.j >= stop_period:
                 break  # suspended at a period boundary: the state says where to go on
-            period_start(st, inst, strobe_mode, strobe_state, i)
+            period_start(st, inst, tr, rule, strobe_mode, strobe_state, i)
         if st.running == 0:
             break
         window = in_window(st, inst)
@@ -427,10 +456,15 @@ def run_periods(st: ti.template(), inst: ti.template(), stop_period: ti.i32, con
         st.pending = END_NONE
         setting_up = what != END_NONE
         if what == END_NONE:
+            x1_0 = st.x1
+            y1_0 = st.y1
+            s_0 = st.s
             if st.mode == STUCK:
                 what = advance_stuck(st, inst, consts, i, window, accumulators, extremes)
             else:
                 what = advance_moving(st, inst, consts, i, window, accumulators, extremes)
+            if tr.first == WINDOW_PENDING:
+                note_segment_x1(tr, st, inst, consts, i, x1_0, y1_0, s_0)
         if what != END_NONE:
             apply_transition(st, inst, what, consts, mappings, histogram, events, accumulators, i)
         check_divergence(st, inst)
@@ -438,7 +472,26 @@ def run_periods(st: ti.template(), inst: ti.template(), stop_period: ti.i32, con
             st.running = 0
         if setting_up and st.pending == END_NONE:
             st.at_period_start = 1  # the initial state is read: period 0 begins
-        period_end(st, inst, strobe_mode, strobe_state, i)
+            if tr.first == WINDOW_PENDING:  # the settling rule's state n = 0
+                tr.low = st.x1
+                tr.high = st.x1
+                observe_period(tr, rule, inst.omega, st.mode, st.x1, st.y1, st.x2, st.y2, settle_modes,
+                               settle_states, settle_ranges, settle_q, i)
+        period_end(st, inst, tr, rule, strobe_mode, strobe_state, settle_modes, settle_states, settle_ranges,
+                   settle_q, i)
+
+
+SETTLING_ARGS = ("auto", "q_max", "max_periods", "block_length", "tol")
+"""Scalar arguments of the settling rule, after the output arrays (see :func:`integrate_chunk`)."""
+SETTLING_BUFFERS = ("settle_ints", "settle_reals", "settle_modes", "settle_states", "settle_ranges", "settle_q")
+"""Per-instance buffers of the settling rule (shapes in :func:`wedgemc.engine.ensemble.settling_buffers`)."""
+
+
+@ti.func
+def settling_rule(auto: ti.i32, q_max: ti.i32, max_periods: ti.i32, block_length: ti.i32, tol: ti.f64,
+                  settle_q: ti.types.ndarray()) -> SettlingRule:
+    return SettlingRule(auto=auto, q_max=q_max, max_periods=max_periods, block_length=block_length,
+                        history=settle_q.shape[2] - 3, tol=tol)
 
 
 @ti.kernel
@@ -456,14 +509,34 @@ def integrate_instances(
     mappings: ti.types.ndarray(dtype=ti.i32, ndim=2),
     histogram: ti.types.ndarray(dtype=ti.i32, ndim=2),
     events: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    auto: ti.i32,
+    q_max: ti.i32,
+    max_periods: ti.i32,
+    block_length: ti.i32,
+    tol: ti.f64,
+    settle_ints: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    settle_reals: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    settle_modes: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    settle_states: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    settle_ranges: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    settle_q: ti.types.ndarray(dtype=ti.f64, ndim=3),
 ):
-    """Integrate instances 0..n-1 (arrays are batch-sized; see engine/ensemble.py for shapes)."""
+    """Integrate instances 0..n-1 (arrays are batch-sized; see engine/ensemble.py for shapes).
+
+    ``auto != 0``: the transient ends by the settling rule (``first_period`` unused), whose
+    state is left in the ``settle_*`` buffers (column 3 of ``settle_ints``: the first period
+    of the record window); ``auto == 0``: a fixed transient of ``first_period`` periods."""
     for i in range(n):
+        rule = settling_rule(auto, q_max, max_periods, block_length, tol, settle_q)
         inst = load_instance(consts, i, first_period, record_periods, max_events_per_period)
+        tr = begin_tracker(rule, first_period, settle_q, i)
+        inst.first_period = tr.first
+        inst.end_period = tr.first + record_periods
         st = begin(inst, accumulators, extremes, histogram, i)
-        run_periods(st, inst, NEVER, consts, strobe_mode, strobe_state, accumulators, extremes, mappings,
-                    histogram, events, i)
-        finish(st, mappings, histogram, events, flags, i, record_periods)
+        run_periods(st, inst, tr, rule, NEVER, consts, strobe_mode, strobe_state, accumulators, extremes, mappings,
+                    histogram, events, settle_modes, settle_states, settle_ranges, settle_q, i)
+        finish(st, tr, mappings, histogram, events, flags, i, record_periods)
+        save_tracker(tr, settle_ints, settle_reals, i)
 
 
 @ti.kernel
@@ -485,27 +558,46 @@ def integrate_chunk(
     mappings: ti.types.ndarray(dtype=ti.i32, ndim=2),
     histogram: ti.types.ndarray(dtype=ti.i32, ndim=2),
     events: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    auto: ti.i32,
+    q_max: ti.i32,
+    max_periods: ti.i32,
+    block_length: ti.i32,
+    tol: ti.f64,
+    settle_ints: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    settle_reals: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    settle_modes: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    settle_states: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    settle_ranges: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    settle_q: ti.types.ndarray(dtype=ti.f64, ndim=3),
 ):
     """Forcing periods ``start_period`` .. ``start_period + periods - 1`` of instances 0..n-1.
 
     Same outputs as :func:`integrate_instances`, bit for bit, however the run is cut: the
     first chunk (``start_period == 0``) starts every instance, later ones resume the state
     saved in ``real_state``/``int_state`` (columns ``REAL_STATE_FIELDS``/``INT_STATE_FIELDS``)
-    of the same rows, with the output arrays of the earlier chunks. An instance whose run
-    ended has ``int_state[i, INT_STATE_FIELDS.index("running")] == 0`` and its flags set;
-    later chunks leave it alone. Rows may be reordered (compacted) between chunks together
-    with every array.
+    and the settling buffers of the same rows, with the output arrays of the earlier chunks.
+    An instance whose run ended has ``int_state[i, INT_STATE_FIELDS.index("running")] == 0``
+    and its flags set; later chunks leave it alone. Rows may be reordered (compacted)
+    between chunks together with every array.
     """
     for i in range(n):
+        rule = settling_rule(auto, q_max, max_periods, block_length, tol, settle_q)
         inst = load_instance(consts, i, first_period, record_periods, max_events_per_period)
         st = InstanceState()
+        tr = Tracker()
         if start_period == 0:
+            tr = begin_tracker(rule, first_period, settle_q, i)
             st = begin(inst, accumulators, extremes, histogram, i)
         else:
             st = load_state(real_state, int_state, i)
+            tr = load_tracker(settle_ints, settle_reals, i)
+        inst.first_period = tr.first
+        inst.end_period = tr.first + record_periods
         if st.running != 0:
-            run_periods(st, inst, start_period + periods, consts, strobe_mode, strobe_state, accumulators, extremes,
-                        mappings, histogram, events, i)
+            run_periods(st, inst, tr, rule, start_period + periods, consts, strobe_mode, strobe_state, accumulators,
+                        extremes, mappings, histogram, events, settle_modes, settle_states, settle_ranges, settle_q,
+                        i)
             if st.running == 0:
-                finish(st, mappings, histogram, events, flags, i, record_periods)
+                finish(st, tr, mappings, histogram, events, flags, i, record_periods)
             save_state(st, real_state, int_state, i)
+            save_tracker(tr, settle_ints, settle_reals, i)

@@ -70,6 +70,39 @@ def _concat(parts: list[pd.DataFrame]) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)[list(SWITCHING_COLUMNS)] if parts else empty_events()
 
 
+def transient_used(records: Any, integrate: IntegrateSettings) -> np.ndarray:
+    """Forcing periods before each row's record window (fixed or settled)."""
+    from wedgemc.contract.records import SettlingField
+
+    if records.settling is None:
+        return np.full(records.n, integrate.transient_periods, np.int64)
+    return records.settling.fields[:, SettlingField.TRANSIENT_USED].astype(np.int64)
+
+
+def kernel_verdicts(records: Any, statuses: list, periods: list, integrate: IntegrateSettings,
+                    classify: ClassifySettings) -> list[dict[str, Any]]:
+    """The settling columns (:func:`wedgemc.classify.verdict.settling_columns`) of every row of
+    a kernel batch: from the settling record of an ``"auto"`` transient, else the fixed one."""
+    from wedgemc.classify.verdict import settling_columns
+    from wedgemc.contract.records import KernelFlag
+
+    overflow = records.flags[:records.n, KernelFlag.OVERFLOW].astype(bool).tolist()
+    if records.settling is None:
+        return [settling_columns(status, period, integrate.transient_periods, auto=False, event_overflow=flag,
+                                 max_period=classify.max_period)
+                for status, period, flag in zip(statuses, periods, overflow)]
+    from wedgemc.engine.ensemble import settling_rule
+    from wedgemc.engine.records import settling_outcomes
+
+    out = settling_outcomes(records.settling, settling_rule(integrate, classify))
+    return [settling_columns(status, period, int(used), auto=True, event_overflow=flag,
+                             max_period=classify.max_period, settled=bool(settled), contraction=float(factor),
+                             periods_needed=int(needed))
+            for status, period, flag, used, settled, factor, needed in zip(
+                statuses, periods, overflow, out["transient_used"], out["settled"], out["contraction"],
+                out["periods_needed"])]
+
+
 class Engine:
     """Protocol of an ensemble engine (subclass it and :func:`register_engine` it).
 
@@ -110,17 +143,10 @@ class TaichiEnsembleEngine(Engine):
 
     name = "taichi"
 
-    @classmethod
-    def check_settings(cls, integrate: IntegrateSettings) -> None:
-        from wedgemc.engine.ensemble import require_fixed_transient
-
-        require_fixed_transient(integrate)
-
     def run(self, prepared: pd.DataFrame, progress: ProgressCallback | None = None,
             record_events: bool = False) -> EnsembleRun:
         from wedgemc.contract.records import N_EVENT_FIELDS, KernelFlag
         from wedgemc.engine.ensemble import TaichiEngine
-        self.check_settings(self.integrate)
         capacity = event_capacity(self.integrate) if record_events else 0
         launch = min(self.batch_size, max(1, len(prepared)))
         if record_events:
@@ -144,20 +170,34 @@ class TaichiEnsembleEngine(Engine):
     def classify_batch(self, records: Any, prepared: pd.DataFrame) -> dict[str, list]:
         """Instance columns of every row of a batch (the vectorised classifier)."""
         from wedgemc.classify.batch import classify_records
-        from wedgemc.classify.verdict import settling_columns
-        from wedgemc.contract.records import KernelFlag
 
         periods = 2.0 * np.pi / prepared["Omega"].to_numpy(float)
         self_locking = np.tan(prepared["theta"].to_numpy(float)) <= prepared["mu"].to_numpy(float)
         columns = classify_records(records, self.integrate.record_periods, periods, self.classify)
         columns["self_locking"] = self_locking[:records.n].tolist()
-        overflow = records.flags[:, KernelFlag.OVERFLOW].astype(bool).tolist()
-        verdicts = [settling_columns(status, period, self.integrate.transient_periods, auto=False,
-                                     event_overflow=flag, max_period=self.classify.max_period)
-                    for status, period, flag in zip(columns["status"], columns["period"], overflow)]
+        verdicts = kernel_verdicts(records, columns["status"], columns["period"], self.integrate, self.classify)
+        # A status the settling rule changed (converging) is also the row's family, as in the reference.
+        columns["structure_family"] = [v["status"] if v["status"] != status else family for v, status, family
+                                       in zip(verdicts, columns["status"], columns["structure_family"])]
         for key in ("status", "transient_used", "contraction", "status_reason"):
             columns[key] = [v[key] for v in verdicts]
+        if self.classify.accelerate:
+            self.accelerate_rows(columns, prepared)
         return {key: columns[key] for key in RESULT_COLUMNS}
+
+    def accelerate_rows(self, columns: dict[str, list], prepared: pd.DataFrame) -> None:
+        """``[classify] accelerate``: every ``converging`` row is run again by the reference
+        engine, whose run hands it to the Newton refinement (:mod:`wedgemc.orbits.accelerate`);
+        the row takes that run's columns (README, *Settling: the auto transient*)."""
+        rows = [k for k, status in enumerate(columns["status"]) if status == "converging"]
+        if not rows:
+            return
+        results, _, _ = ReferenceEngine(self.integrate, self.classify, initial_mode=self.initial_mode).run(
+            prepared.iloc[rows])
+        for position, k in enumerate(rows):
+            for key in RESULT_COLUMNS:
+                if key in columns:
+                    columns[key][k] = results[key][position]
 
     def switching_rows(self, records: Any, capacity: int, batch: pd.DataFrame) -> pd.DataFrame:
         """The recorded window events of a batch as switching rows."""
@@ -169,7 +209,7 @@ class TaichiEnsembleEngine(Engine):
         return pd.DataFrame({
             "instance_id": batch["instance_id"].to_numpy(np.int64)[owner],
             "event": EVENT_KIND_LABELS[ev["kind"]], "label": ev["label"].astype(np.int32), "t": ev["t"],
-            "phase": event_phase(ev["t"], ev["period"], omega, t0, self.integrate.transient_periods),
+            "phase": event_phase(ev["t"], ev["period"], omega, t0, transient_used(records, self.integrate)[owner]),
             "x1": ev["x1"], "y1": ev["y1"], "x2": ev["x2"], "y2": ev["y2"], "period": ev["period"].astype(np.int32),
         })
 

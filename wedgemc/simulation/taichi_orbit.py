@@ -13,13 +13,13 @@ import numpy as np
 import pandas as pd
 
 from wedgemc.classify.records import classify_row, window_mappings
-from wedgemc.classify.verdict import settling_columns
 from wedgemc.contract.records import EventField, KernelFlag
 from wedgemc.engine.ensemble import TaichiEngine
 from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState
 from wedgemc.model.params import Parameters
 from wedgemc.model.segments import Segment
+from wedgemc.simulation.engines import kernel_verdicts
 from wedgemc.simulation.orbit import EVENT_COLUMNS, OrbitResult, dense_timeseries, resolve_periods
 from wedgemc.reference.records import Piece
 from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
@@ -42,17 +42,25 @@ def simulate_taichi(params: Parameters, initial: InitialState, periods: int | st
     summary = classify_row(records, 0, integrate.record_periods, records.mappings.shape[1], params.period,
                            classify)
     summary["self_locking"] = params.self_locking
-    overflow = bool(records.flags[0, KernelFlag.OVERFLOW])
-    summary.update(settling_columns(summary["status"], summary["period"], integrate.transient_periods, auto=False,
-                                    event_overflow=overflow, max_period=classify.max_period))
+    verdict = kernel_verdicts(records, [summary["status"]], [summary["period"]], integrate, classify)[0]
+    if verdict["status"] != summary["status"]:
+        summary["structure_family"] = verdict["status"]
+    summary.update(verdict)
+    transient = int(summary["transient_used"])
+    if classify.accelerate and summary["status"] == "converging":
+        from wedgemc.simulation.orbit import simulate_reference
+
+        # The Newton path runs on the reference run of the instance (README, *Settling: the auto transient*).
+        accelerated = simulate_reference(params, initial, None, integrate, classify).summary
+        summary.update({key: value for key, value in accelerated.items() if key != "self_locking"})
     count = min(int(records.flags[0, KernelFlag.EVENTS]), capacity)
-    events = events_frame(records.events[0, :count], params, initial, integrate)
+    events = events_frame(records.events[0, :count], params, initial, transient)
     labels, starts, _ = window_mappings(records, 0, records.mappings.shape[1])
     mappings = pd.DataFrame({"label": labels.astype(np.int32), "period": starts.astype(np.int32)})
     timeseries = None
     if periods is not None:
         span = resolve_periods(periods, summary, integrate)
-        t_ref = initial.t0 + integrate.transient_periods * params.period
+        t_ref = initial.t0 + transient * params.period
         t_end = t_ref + integrate.record_periods * params.period
         n_start = integrate.record_periods - span
         start_mode = Mode(int(records.strobe_mode[0, n_start]))
@@ -66,14 +74,13 @@ def simulate_taichi(params: Parameters, initial: InitialState, periods: int | st
                        engine="taichi")
 
 
-def events_frame(raw: np.ndarray, params: Parameters, initial: InitialState,
-                 integrate: IntegrateSettings) -> pd.DataFrame:
+def events_frame(raw: np.ndarray, params: Parameters, initial: InitialState, transient: int) -> pd.DataFrame:
     """Kernel event records -> the events DataFrame of :mod:`wedgemc.simulation.orbit`."""
     F = EventField
     kinds = [EventKind(int(k)) for k in raw[:, F.KIND]]
     t = raw[:, F.T]
     # Phase from the time within the forcing period, as the kernel computes it.
-    local = t - initial.t0 - (integrate.transient_periods + raw[:, F.PERIOD]) * params.period
+    local = t - initial.t0 - (transient + raw[:, F.PERIOD]) * params.period
     phase = np.mod(math.fmod(params.Omega * initial.t0, 2.0 * math.pi) + params.Omega * local, 2.0 * math.pi)
     frame = pd.DataFrame({
         "t": t, "phase": phase, "event": [k.label for k in kinds], "code": [k.code for k in kinds],
