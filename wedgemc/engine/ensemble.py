@@ -64,7 +64,7 @@ class TaichiEngine:
     """
 
     def __init__(self, integrate: IntegrateSettings, classify: ClassifySettings, arch: str = "cpu",
-                 batch_size: int = 65536, event_capacity: int = 0, chunk_periods: int = CHUNK_PERIODS) -> None:
+                 batch_size: int = 65536, event_capacity: int = 0, chunk_periods: int | None = None) -> None:
         ensure_taichi(arch)
         from wedgemc.engine import kernels
 
@@ -72,7 +72,7 @@ class TaichiEngine:
         self.integrate = integrate
         self.classify = classify
         self.batch_size = batch_size
-        self.chunk_periods = max(1, int(chunk_periods))
+        self.chunk_periods = max(1, int(CHUNK_PERIODS if chunk_periods is None else chunk_periods))
         self.event_capacity = max(1, event_capacity)
         self.record_events = event_capacity > 0
         self.rule = settling_rule(integrate, classify) if integrate.auto_transient else None

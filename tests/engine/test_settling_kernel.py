@@ -1,0 +1,100 @@
+"""The kernel's "auto" transient: the reference's settling rule, independent of how the work is cut.
+
+- The settling verdict decoded on the host equals the reference tracker's ``outcome`` on
+  the same tracker state (contraction, best period, periods needed).
+- The instance table does not depend on the batch size or on the periods per launch
+  (rows are compacted between launches).
+- Kernel and reference agree on ``transient_used`` and on status and structure of the
+  settled rows. Both see the same rule on states equal to round-off (~1e-15); the x1 range
+  of the scale is sampled by propagators in the kernel and by the closed form in the
+  reference, so a disagreement is admissible only where a mismatch lies within round-off
+  of the tolerance (a knife edge, then a period apart) - none occurs in this sample.
+"""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tests.support.crosscheck import random_instances
+from wedgemc.contract.records import PerPeriodField, SettlingField, SettlingRecords
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
+from wedgemc.engine.records import settling_outcomes
+from wedgemc.reference.settling import SettlingRule, SettlingTracker
+from wedgemc.simulation.engines import RESULT_COLUMNS, ReferenceEngine, TaichiEnsembleEngine
+from wedgemc.simulation.ensemble import prepare_table
+
+AUTO = IntegrateSettings(transient_periods="auto", max_periods=300, record_periods=16)
+CLASSIFY = ClassifySettings(max_period=8)
+
+
+def tracker_records(trackers: list[SettlingTracker]) -> SettlingRecords:
+    fields = np.array([[t.n, t.blocks, t.period, t.n] for t in trackers], np.int32)
+    per_q = np.stack([np.column_stack([t.runs, t.block_max, t.last, t.history]) for t in trackers])
+    return SettlingRecords(fields=fields, per_period=per_q)
+
+
+def test_host_verdict_equals_reference_outcome():
+    rule = SettlingRule(max_period=4, tol=1e-6, max_periods=800, omega=2.0)
+    rng = np.random.default_rng(4)
+    trackers = []
+    for k in range(40):
+        tracker = SettlingTracker(rule)
+        period, rate = 1 + k % 4, rng.uniform(0.9, 0.995)
+        base, direction = rng.normal(size=(period, 4)), rng.normal(size=4)
+        for n in range(int(rng.integers(100, 800))):
+            # k % 3 == 0: a fixed random perturbation per period (no decay), else a geometric one
+            offset = rng.normal(size=4) * 1e-2 if k % 3 == 0 else direction * rate ** n
+            x1, y1, x2, y2 = base[n % period] + offset
+            if tracker.observe(0, x1, y1, x2, y2, x1 - 0.5, x1 + 0.5):
+                break
+        trackers.append(tracker)
+    host = settling_outcomes(tracker_records(trackers), rule)
+    decaying = 0
+    for k, tracker in enumerate(trackers):
+        expected = tracker.outcome()
+        assert host["settled"][k] == expected.settled and host["period"][k] == expected.period
+        assert host["best_period"][k] == expected.best_period
+        if math.isnan(expected.contraction):
+            assert math.isnan(host["contraction"][k])
+        else:
+            decaying += 1
+            assert host["contraction"][k] == pytest.approx(expected.contraction, rel=1e-14)
+            assert abs(host["periods_needed"][k] - expected.periods_needed) <= 1  # ceil of a log, to round-off
+    assert decaying >= 5 and host["settled"].sum() >= 3, (decaying, host["settled"].sum())
+
+
+@pytest.fixture(scope="module")
+def instances() -> pd.DataFrame:
+    return prepare_table(random_instances(24, seed=21).drop(columns=["set"]))
+
+
+@pytest.fixture(scope="module")
+def kernel_table(instances) -> pd.DataFrame:
+    results, _, _ = TaichiEnsembleEngine(AUTO, CLASSIFY).run(instances)
+    return pd.DataFrame(results)
+
+
+def test_result_does_not_depend_on_batch_or_chunk(instances, kernel_table, monkeypatch):
+    from wedgemc.engine import ensemble
+
+    assert kernel_table["transient_used"].nunique() > 3  # the instances end their transients apart
+    monkeypatch.setattr(ensemble, "CHUNK_PERIODS", 5)
+    engine = TaichiEnsembleEngine(AUTO, CLASSIFY, batch_size=7)
+    small, _, _ = engine.run(instances)
+    pd.testing.assert_frame_equal(pd.DataFrame(small)[list(RESULT_COLUMNS)], kernel_table[list(RESULT_COLUMNS)])
+
+
+def test_kernel_and_reference_agree_on_settling(instances, kernel_table):
+    results, _, _ = ReferenceEngine(AUTO, CLASSIFY).run(instances)
+    reference = pd.DataFrame(results)
+    assert (kernel_table["transient_used"] == reference["transient_used"]).all()
+    settled = reference["status_reason"].str.startswith("settled")
+    assert settled.sum() >= 8
+    for column in ("status", "period", "structure", "structure_family"):
+        assert (kernel_table.loc[settled, column] == reference.loc[settled, column]).all(), column
+    assert (kernel_table["status"] == reference["status"]).mean() >= 0.9
+    decaying = np.isfinite(reference["contraction"])
+    np.testing.assert_allclose(kernel_table.loc[decaying, "contraction"], reference.loc[decaying, "contraction"],
+                               rtol=1e-6)
