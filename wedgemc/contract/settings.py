@@ -25,8 +25,8 @@ class IntegrateSettings:
         Forcing periods integrated before the record window starts: an integer >= 0 (a
         fixed transient), or ``"auto"``: integrate period by period until the
         stroboscopic states repeat (README, *Settling: the auto transient*;
-        :mod:`wedgemc.reference.settling`), at most ``max_periods``. ``"auto"`` is
-        implemented by the reference engine; the Taichi engine runs fixed transients.
+        :mod:`wedgemc.reference.settling`), at most ``max_periods``; the default. Both
+        engines implement it.
     max_periods
         Cap of the ``"auto"`` transient, in forcing periods (>= 1, default 5000); an
         instance that has not settled by then is recorded from there (status
@@ -48,7 +48,7 @@ class IntegrateSettings:
         both; the Taichi kernel scans the grid for now.
     """
 
-    transient_periods: int | str = 200
+    transient_periods: int | str = AUTO_TRANSIENT
     max_periods: int = 5000
     record_periods: int = 32
     steps_per_period: int = 256

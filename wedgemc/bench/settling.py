@@ -1,0 +1,160 @@
+"""Benchmark of the ``"auto"`` transient against fixed transients (README, *Settling: the auto transient*).
+
+Three measurements, each printed with its command-line sizes:
+
+- ``omega8``: the generic set at ``Omega = 8`` from random free states, all defaults:
+  share ``periodic`` (Jeffreys 95 % interval) and share of family ``P_{5}``;
+- ``random``: random generic instances (theta U(0.1, 1.5), mu U(0, 0.7), e U(0.05, 0.95),
+  Omega U(0.3, 25), random free states): the default classification against a fixed
+  3000-period transient (share of rows with equal status and family), and the kernel time
+  of each (``TaichiEngine.run_batch`` only; the first call compiles and is not timed);
+- ``quickstart``: the first ``n`` instances of ``studies/quickstart.toml``: equal
+  ``stuck_prone`` verdicts against a fixed 200-period transient, and both kernel times.
+
+Every share is of settled classifications honestly: the report also gives, per run, the
+share of rows whose transient settled. Run::
+
+    python -m wedgemc.bench.settling --omega8 500 --random 1000 --quickstart 4096
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from wedgemc.atlas.intervals import binomial_interval
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
+from wedgemc.model.params import PARAMETER_NAMES, PRESETS
+from wedgemc.simulation.engines import TaichiEnsembleEngine
+from wedgemc.simulation.ensemble import prepare_table
+
+__all__ = ["random_free_states", "run_settling_benchmark", "timed_run"]
+
+
+def random_free_states(n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """Random initial states of the generic set's scale (as ``studies/generic_frequency_sweep.toml``)."""
+    return {"t0": np.zeros(n), "x1_0": rng.uniform(0.0, 0.5, n), "y1_0": rng.uniform(-2.0, 2.0, n),
+            "x2_0": rng.uniform(-0.5, 0.0, n), "y2_0": rng.uniform(-2.0, 2.0, n)}
+
+
+def generic_table(n: int, seed: int, *, omega: float | None) -> pd.DataFrame:
+    """Generic-set instances: at ``omega``, or with random theta, mu, e, Omega (module docstring)."""
+    rng = np.random.default_rng(seed)
+    cols: dict[str, Any] = {name: np.full(n, PRESETS["generic"][name]) for name in PARAMETER_NAMES}
+    if omega is not None:
+        cols["Omega"] = np.full(n, float(omega))
+    else:
+        cols.update(theta=rng.uniform(0.1, 1.5, n), mu=rng.uniform(0.0, 0.7, n), e=rng.uniform(0.05, 0.95, n),
+                    Omega=rng.uniform(0.3, 25.0, n))
+    cols.update(random_free_states(n, rng))
+    return prepare_table(pd.DataFrame(cols))
+
+
+def timed_run(prepared: pd.DataFrame, integrate: IntegrateSettings, classify: ClassifySettings) -> tuple[pd.DataFrame, float]:
+    """Instance columns of a run and the seconds spent in the kernel launches (``run_batch``)."""
+    from wedgemc.engine.ensemble import TaichiEngine
+
+    spent = [0.0]
+    original = TaichiEngine.run_batch
+
+    def timed(self, *args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return original(self, *args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - start
+
+    TaichiEngine.run_batch = timed
+    try:
+        results, _, _ = TaichiEnsembleEngine(integrate, classify).run(prepared)
+    finally:
+        TaichiEngine.run_batch = original
+    return pd.DataFrame(results), spent[0]
+
+
+def share(mask: np.ndarray) -> dict[str, Any]:
+    """A share with its Jeffreys 95 % interval."""
+    k, n = int(np.count_nonzero(mask)), int(len(mask))
+    low, high = binomial_interval(k, n)
+    return {"k": k, "n": n, "share": k / n if n else float("nan"), "interval": [float(low), float(high)]}
+
+
+def settled_share(table: pd.DataFrame) -> dict[str, Any]:
+    return share(table["status_reason"].str.startswith("settled").to_numpy())
+
+
+def omega8(n: int, seed: int) -> dict[str, Any]:
+    table, seconds = timed_run(generic_table(n, seed, omega=8.0), IntegrateSettings(), ClassifySettings())
+    return {"instances": n, "periodic": share((table["status"] == "periodic").to_numpy()),
+            "family_P5": share((table["structure_family"] == "P_{5}").to_numpy()),
+            "settled": settled_share(table), "kernel_s": seconds,
+            "transient_used_median": float(table["transient_used"].median())}
+
+
+def random_generic(n: int, seed: int) -> dict[str, Any]:
+    prepared = generic_table(n, seed, omega=None)
+    auto, auto_s = timed_run(prepared, IntegrateSettings(), ClassifySettings())
+    fixed, fixed_s = timed_run(prepared, IntegrateSettings(transient_periods=3000), ClassifySettings())
+    same = (auto["status"] == fixed["status"]) & (auto["structure_family"] == fixed["structure_family"])
+    return {"instances": n, "equal_status_and_family": share(same.to_numpy()),
+            "auto_settled": settled_share(auto), "auto_kernel_s": auto_s, "fixed3000_kernel_s": fixed_s,
+            "time_ratio": auto_s / fixed_s, "auto_status": auto["status"].value_counts().to_dict(),
+            "fixed3000_status": fixed["status"].value_counts().to_dict(),
+            "transient_used_median": float(auto["transient_used"].median())}
+
+
+def quickstart(n: int, config_path: str) -> dict[str, Any]:
+    from wedgemc.study.config import load_config
+    from wedgemc.study.sampling import sample_instances
+
+    config = load_config(config_path)
+    prepared = sample_instances(config, 0, n)
+    auto, auto_s = timed_run(prepared, config.integrate, config.classify)
+    fixed_settings = replace(config.integrate, transient_periods=200)
+    fixed, fixed_s = timed_run(prepared, fixed_settings, config.classify)
+    same = auto["stuck_prone"].to_numpy() == fixed["stuck_prone"].to_numpy()
+    return {"instances": n, "equal_stuck_prone": share(same), "auto_settled": settled_share(auto),
+            "auto_kernel_s": auto_s, "fixed200_kernel_s": fixed_s, "time_ratio": auto_s / fixed_s,
+            "transient_used_median": float(auto["transient_used"].median())}
+
+
+def run_settling_benchmark(omega8_n: int, random_n: int, quickstart_n: int, seed: int = 7,
+                           quickstart_config: str = "studies/quickstart.toml") -> dict[str, Any]:
+    """All three measurements (0 skips one); the Taichi kernel is compiled first, untimed."""
+    warm = generic_table(2, seed, omega=8.0)
+    timed_run(warm, IntegrateSettings(), ClassifySettings())
+    out: dict[str, Any] = {"command": (f"python -m wedgemc.bench.settling --omega8 {omega8_n} --random {random_n} "
+                                       f"--quickstart {quickstart_n} --seed {seed}")}
+    if omega8_n:
+        out["omega8"] = omega8(omega8_n, seed)
+    if random_n:
+        out["random"] = random_generic(random_n, seed)
+    if quickstart_n and Path(quickstart_config).exists():
+        out["quickstart"] = quickstart(quickstart_n, quickstart_config)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m wedgemc.bench.settling", description=__doc__.split("\n")[0])
+    parser.add_argument("--omega8", type=int, default=500, help="random states at Omega = 8 (default 500)")
+    parser.add_argument("--random", type=int, default=1000, help="random generic instances (default 1000)")
+    parser.add_argument("--quickstart", type=int, default=4096, help="quickstart instances (default 4096)")
+    parser.add_argument("--seed", type=int, default=7)
+    args = parser.parse_args(argv)
+    from wedgemc.engine.runtime import ensure_taichi
+
+    ensure_taichi("cpu")
+    print(json.dumps(run_settling_benchmark(args.omega8, args.random, args.quickstart, args.seed), indent=1,
+                     default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
