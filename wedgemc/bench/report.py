@@ -110,7 +110,15 @@ def format_report(result: dict[str, Any]) -> str:
                    f"evaluations;  scaling N={w['scaling_sizes'][1]} vs N={w['scaling_sizes'][0]}: "
                    f"{w['scaling']:.3f}x per instance-period;  peak RSS so far {w['peak_rss_bytes'] / GIB:.2f} GiB")
         statuses = ", ".join(f"{k} {v}" for k, v in w["sizes"][-1]["statuses"].items())
-        out.append(f"  statuses at N={w['sizes'][-1]['n']}: {statuses}")
+        out.append(f"  statuses at N={w['sizes'][-1]['n']} (fixed transient, possibly slow transients): {statuses}")
+        auto = w.get("auto")
+        if auto:
+            low, high = auto["settled_interval"]
+            auto_statuses = ", ".join(f"{k} {v}" for k, v in auto["statuses"].items())
+            out.append(f"  auto transient at N={auto['n']}: kernel {auto['kernel_s']:.3g} s (fixed "
+                       f"{auto['fixed_kernel_s']:.3g} s), settled {auto['settled_share']:.1%} "
+                       f"[{low:.1%}, {high:.1%}], median transient {auto['transient_used_median']:.0f} periods; "
+                       f"{auto_statuses}")
         out.append("")
     million = result.get("million")
     if million:

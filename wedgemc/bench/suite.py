@@ -257,6 +257,7 @@ def run_workload(key: str, sizes: Sequence[int], integrate, classify, arch: str,
     for which, count in zip(("reference", "scipy"), subsets):
         say(f"  workload ({key}): {which} on {min(count, len(small))} instances")
         baselines[which] = time_baseline(which, small.iloc[:count], integrate, classify, engine_rows)
+    auto = auto_pass(small, integrate, classify, arch, t_full)
     n_small = len(small)
     window_steps = (integrate.record_periods - 2) * float(steps[:n_small].sum())
     prev = rows[-2] if len(rows) > 1 else rows[-1]
@@ -277,8 +278,28 @@ def run_workload(key: str, sizes: Sequence[int], integrate, classify, arch: str,
             "window_stats_ns_per_window_step": 1e9 * (t_full - t_short) / window_steps
             if window_steps > 0 else math.nan,
         },
+        "auto": auto,
         "peak_rss_bytes": peak_rss_bytes(),
     }
+
+
+def auto_pass(small: pd.DataFrame, integrate, classify, arch: str, fixed_kernel_s: float) -> dict[str, Any]:
+    """The default ``"auto"`` transient on the small size, beside the fixed one timed above:
+    kernel seconds, statuses, the share of rows whose transient settled (Jeffreys 95 %
+    interval) and the median ``transient_used``."""
+    from wedgemc.atlas.intervals import binomial_interval
+    from wedgemc.contract.settings import IntegrateSettings
+    from wedgemc.engine.ensemble import TaichiEngine
+
+    settings = IntegrateSettings(**{**integrate.as_dict(), "transient_periods": "auto"})
+    engine = TaichiEngine(settings, classify, arch=arch, batch_size=len(small))
+    kernel, _, _, columns, _ = _engine_pass(engine, small)
+    settled = int(sum(reason.startswith("settled") for reason in columns["status_reason"]))
+    low, high = binomial_interval(settled, len(small))
+    return {"n": len(small), "kernel_s": kernel, "fixed_kernel_s": fixed_kernel_s,
+            "statuses": pd.Series(columns["status"]).value_counts().to_dict(),
+            "settled_share": settled / len(small), "settled_interval": [float(low), float(high)],
+            "transient_used_median": float(np.median(columns["transient_used"]))}
 
 
 def run_million(n: int, integrate, classify, arch: str, batch_size: int = MILLION_BATCH,

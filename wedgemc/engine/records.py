@@ -12,7 +12,9 @@ import numpy as np
 from wedgemc.contract.records import EventField, KernelFlag, PerPeriodField, SettlingField, SettlingRecords, WindowRecords
 from wedgemc.contract.status import EventKind
 # The rule's constants and its confirmation window (a NumPy-only module, the rule the kernel transcribes).
-from wedgemc.reference.settling import MIN_BLOCK_DECAY_SHARE, MIN_TOTAL_DECAY, SettlingRule, confirmation_periods
+from wedgemc.reference.settling import (
+    MIN_BLOCK_DECAY_SHARE, MIN_TOTAL_DECAY, SETTLE_FRACTION, SettlingRule, confirmation_periods,
+)
 
 __all__ = ["EVENT_KIND_LABELS", "event_columns", "event_phase", "settling_outcomes"]
 
@@ -70,7 +72,7 @@ def settling_outcomes(settling: SettlingRecords, rule: SettlingRule) -> dict[str
             continue
         with np.errstate(divide="ignore", invalid="ignore"):
             factor = ratio ** (1.0 / rule.block_length)
-            steps = np.ceil(np.log(rule.tol / last) / np.log(factor))
+            steps = np.ceil(np.log(SETTLE_FRACTION * rule.tol / last) / np.log(factor))
         needed = np.zeros(n, np.int64)
         needed[ok] = np.maximum(0, steps[ok].astype(np.int64) - since[ok]) + confirmation_periods(q)
         better = ok & ((best_q == 0) | (needed < best_needed))

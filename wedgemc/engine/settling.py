@@ -27,7 +27,9 @@ Q_RUN, Q_BLOCK, Q_LAST, Q_HISTORY = 0, 1, 2, 3
 RELATIVE_FLOOR = 1e-12
 ABSOLUTE_FLOOR = 2.2250738585072014e-308
 MIN_CONFIRMATION = 4
+SETTLE_FRACTION = 0.1
 DIVISOR_WATCH = 1e4
+DIVISOR_BLOCK_MARGIN = 4.0
 
 
 @ti.dataclass
@@ -105,16 +107,17 @@ def mismatch(modes: ti.types.ndarray(), states: ti.types.ndarray(), i: ti.i32, s
 
 
 @ti.func
-def divisor_contracts(rule: ti.template(), modes: ti.types.ndarray(), states: ti.types.ndarray(),
-                      per_q: ti.types.ndarray(), i: ti.i32, size: ti.i32, n: ti.i32, q: ti.i32, pos: ti.f64,
-                      vel: ti.f64) -> ti.i32:
-    """Whether a proper divisor of ``q`` still contracts (the reference's ``divisor_contracts``)."""
+def divisor_contracts(tr: ti.template(), rule: ti.template(), per_q: ti.types.ndarray(), i: ti.i32, n: ti.i32,
+                      q: ti.i32) -> ti.i32:
+    """Whether a proper divisor of ``q`` still contracts (the reference's ``divisor_contracts``
+    and ``block_decays``: the last two completed block maxima of ``m_d`` still fall)."""
     contracts = 0
+    last = Q_HISTORY + rule.history - 1
     for d in range(1, q):
         if contracts == 0 and q % d == 0 and n - q - d >= 0:
-            now = per_q[i, d, Q_LAST]
-            if now <= DIVISOR_WATCH * rule.tol and now < mismatch(modes, states, i, size, n - q, d, pos, vel):
-                contracts = 1
+            if per_q[i, d, Q_LAST] <= DIVISOR_WATCH * rule.tol:
+                if tr.blocks < 2 or per_q[i, d, last] < per_q[i, d, last - 1] - DIVISOR_BLOCK_MARGIN * rule.tol:
+                    contracts = 1
     return contracts
 
 
@@ -149,12 +152,12 @@ def observe_period(tr: ti.template(), rule: ti.template(), omega: ti.f64, mode: 
         m = mismatch(modes, states, i, size, n, q, pos, vel)
         per_q[i, q, Q_LAST] = m
         run = 0.0
-        if m <= rule.tol:
+        if m <= SETTLE_FRACTION * rule.tol:
             run = per_q[i, q, Q_RUN] + 1.0
         per_q[i, q, Q_RUN] = run
         per_q[i, q, Q_BLOCK] = ti.max(per_q[i, q, Q_BLOCK], m)
         if tr.period == 0 and run >= ti.max(2 * q, MIN_CONFIRMATION):
-            if divisor_contracts(rule, modes, states, per_q, i, size, n, q, pos, vel) == 0:
+            if divisor_contracts(tr, rule, per_q, i, n, q) == 0:
                 tr.period = q
     if n > 0 and n % rule.block_length == 0:
         for q in range(q_max + 1):

@@ -18,14 +18,16 @@ So the rule is never laxer than the classifier: once an instance has settled on 
 record window (which starts right there, and on a contracting orbit only gets closer) is
 classified ``periodic`` with ``q`` or a divisor of it.
 
-Settled on ``q`` when ``m_q <= periodicity_tol`` for :func:`confirmation_periods` ``(q) =
+Settled on ``q`` when ``m_q <= SETTLE_FRACTION * periodicity_tol`` for :func:`confirmation_periods` ``(q) =
 max(2 q, 4)`` consecutive periods (``3 q`` states: every phase of the cycle repeats at
 least twice); the smallest such ``q`` that completes its confirmation first wins. One
 exception keeps the rule from settling on a multiple of the true period: an orbit that
 spirals into a period-``d`` orbit (complex multipliers turning by about ``2 pi d / q``)
 repeats sooner at lag ``q`` than at lag ``d``. So ``q`` is deferred while a proper divisor
-``d`` of it still contracts: ``m_d(n) <= DIVISOR_WATCH * tol`` and ``m_d(n) < m_d(n - q)``
-(a genuine period-``q`` orbit has ``m_d(n) = m_d(n - q)`` up to round-off).
+``d`` of it still contracts: ``m_d(n) <= DIVISOR_WATCH * tol`` and the block maxima of
+``m_d`` (below) still fall, the last completed one more than :data:`DIVISOR_BLOCK_MARGIN`
+tolerances below the one before (presumed before two blocks are complete). A genuine period-``q`` orbit has
+steady block maxima of ``m_d`` and settles after at most two blocks.
 
 Contraction. The periods are cut into blocks of :attr:`SettlingRule.block_length`
 (``max(q_max, ceil(max_periods / 40))``); for each ``q`` the largest ``m_q`` of each
@@ -56,6 +58,12 @@ __all__ = [
 
 #: A divisor's mismatch below this many tolerances that still decreases defers a multiple.
 DIVISOR_WATCH = 1e4
+#: A divisor still decreases while its last block maximum is this many tolerances below the one
+#: before (on a period-q orbit the block maxima of m_d agree to 2 tol: both ends repeat to tol).
+DIVISOR_BLOCK_MARGIN = 4.0
+#: The confirmation counts periods with m_q below this fraction of the tolerance: a decaying
+#: mismatch oscillates (complex multipliers), and the record window after it must stay below tol.
+SETTLE_FRACTION = 0.1
 #: Shortest confirmation window, in forcing periods.
 MIN_CONFIRMATION = 4
 #: Block maxima of the mismatch kept per candidate period.
@@ -224,7 +232,7 @@ class SettlingTracker:
         for q in range(1, min(n, q_max) + 1):
             m = self.mismatch(n, q, pos, vel)
             self.last[q] = m
-            self.runs[q] = self.runs[q] + 1 if m <= rule.tol else 0
+            self.runs[q] = self.runs[q] + 1 if m <= SETTLE_FRACTION * rule.tol else 0
             self.block_max[q] = max(self.block_max[q], m)
             if self.period == 0 and self.runs[q] >= confirmation_periods(q) and not self.divisor_contracts(n, q, pos, vel):
                 self.period = q
@@ -248,10 +256,20 @@ class SettlingTracker:
         """Whether a proper divisor ``d`` of ``q`` is still contracting (module docstring)."""
         for d in range(1, q):
             if q % d == 0 and n - q - d >= 0:
-                now = self.last[d]
-                if now <= DIVISOR_WATCH * self.rule.tol and now < self.mismatch(n - q, d, pos, vel):
+                if self.last[d] <= DIVISOR_WATCH * self.rule.tol and self.block_decays(d):
                     return True
         return False
+
+    def block_decays(self, d: int) -> bool:
+        """The block maxima of ``m_d`` still fall (by more than :data:`DIVISOR_BLOCK_MARGIN`
+        tolerances from the second-last to the last completed block); unknown, so presumed,
+        before two blocks.
+
+        Block maxima, not ``m_d(n)`` against ``m_d(n - q)``: once ``m_q <= tol`` the two differ
+        by at most ``2 tol``, so single values cannot tell a slow spiral from a period-``q`` orbit."""
+        if self.blocks < 2:
+            return True
+        return bool(self.history[d, -1] < self.history[d, -2] - DIVISOR_BLOCK_MARGIN * self.rule.tol)
 
     def outcome(self) -> SettlingOutcome:
         """The verdict at the current state (call it when the transient ends)."""
@@ -268,7 +286,7 @@ class SettlingTracker:
                 continue
             factor = ratio ** (1.0 / per_block)
             since = self.n - self.blocks * per_block  # periods since the last completed block
-            needed = max(0, math.ceil(math.log(rule.tol / maxima[-1]) / math.log(factor)) - since)
+            needed = max(0, math.ceil(math.log(SETTLE_FRACTION * rule.tol / maxima[-1]) / math.log(factor)) - since)
             needed += confirmation_periods(q)
             if best_q == 0 or needed < best_needed:
                 best_q, best_factor, best_needed = q, factor, needed
