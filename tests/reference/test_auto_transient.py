@@ -30,7 +30,8 @@ def random_free_states(n: int, seed: int) -> list[InitialState]:
 
 def test_settings_accept_auto_and_validate_max_periods():
     assert IntegrateSettings(transient_periods="auto").auto_transient
-    assert not IntegrateSettings().auto_transient
+    assert IntegrateSettings().auto_transient  # the default
+    assert not IntegrateSettings(transient_periods=200).auto_transient
     assert IntegrateSettings().max_periods == 5000
     for bad in ("Auto", -1, 2.5, True):
         with pytest.raises(ConfigError, match="integrate.transient_periods"):
@@ -145,11 +146,12 @@ def test_fixed_transient_columns():
     assert summary["status_reason"] == f"period {summary['period']} after a fixed transient of 400 periods"
 
 
-def test_ensemble_reference_has_the_new_columns_and_taichi_refuses_auto():
+def test_ensemble_reference_has_the_new_columns_and_taichi_agrees():
     table = pd.DataFrame({"Omega": [1.0, 6.0]})
     out = integrate_ensemble(table, integrate=AUTO, engine="reference")
     assert {"transient_used", "contraction", "status_reason"} <= set(RESULT_COLUMNS) <= set(out.columns)
     assert out["transient_used"].dtype == np.int32
     assert (out["status"] == "periodic").all()
-    with pytest.raises(ConfigError, match="integrate.transient_periods"):
-        integrate_ensemble(table, integrate=AUTO, engine="taichi")
+    kernel = integrate_ensemble(table, integrate=AUTO, engine="taichi")
+    for column in ("status", "period", "structure", "transient_used", "status_reason"):
+        assert kernel[column].tolist() == out[column].tolist(), column

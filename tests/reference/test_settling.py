@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from wedgemc.reference.settling import (
-    SettlingRule, SettlingTracker, confirmation_periods, geometric_decay,
+    SETTLE_FRACTION, SettlingRule, SettlingTracker, confirmation_periods, geometric_decay,
 )
 
 OMEGA = 2.0
@@ -89,7 +89,7 @@ def test_geometric_approach_that_misses_the_cap_is_decaying_with_its_factor(fact
     # Scales: x1 range 2 (feed), velocity scale Omega * 2.
     scaled = np.abs(10.0 * direction * (1 - factor)) / np.array([2.0, 2.0 * OMEGA, 2.0, 2.0 * OMEGA])
     m_now = scaled.max() * factor ** (cap - 1)
-    expected = math.log(1e-12 / m_now) / math.log(factor)
+    expected = math.log(SETTLE_FRACTION * 1e-12 / m_now) / math.log(factor)
     assert abs(outcome.periods_needed - confirmation_periods(1) - expected) <= tracker.rule.block_length + 1
 
 

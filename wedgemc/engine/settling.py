@@ -29,7 +29,7 @@ ABSOLUTE_FLOOR = 2.2250738585072014e-308
 MIN_CONFIRMATION = 4
 SETTLE_FRACTION = 0.1
 DIVISOR_WATCH = 1e4
-DIVISOR_BLOCK_MARGIN = 4.0
+DIVISOR_BLOCK_DECAY = 0.99
 
 
 @ti.dataclass
@@ -116,7 +116,7 @@ def divisor_contracts(tr: ti.template(), rule: ti.template(), per_q: ti.types.nd
     for d in range(1, q):
         if contracts == 0 and q % d == 0 and n - q - d >= 0:
             if per_q[i, d, Q_LAST] <= DIVISOR_WATCH * rule.tol:
-                if tr.blocks < 2 or per_q[i, d, last] < per_q[i, d, last - 1] - DIVISOR_BLOCK_MARGIN * rule.tol:
+                if tr.blocks < 2 or per_q[i, d, last] < DIVISOR_BLOCK_DECAY * per_q[i, d, last - 1]:
                     contracts = 1
     return contracts
 

@@ -25,8 +25,8 @@ exception keeps the rule from settling on a multiple of the true period: an orbi
 spirals into a period-``d`` orbit (complex multipliers turning by about ``2 pi d / q``)
 repeats sooner at lag ``q`` than at lag ``d``. So ``q`` is deferred while a proper divisor
 ``d`` of it still contracts: ``m_d(n) <= DIVISOR_WATCH * tol`` and the block maxima of
-``m_d`` (below) still fall, the last completed one more than :data:`DIVISOR_BLOCK_MARGIN`
-tolerances below the one before (presumed before two blocks are complete). A genuine period-``q`` orbit has
+``m_d`` (below) still fall, the last completed one below :data:`DIVISOR_BLOCK_DECAY` times
+the one before (presumed before two blocks are complete). A genuine period-``q`` orbit has
 steady block maxima of ``m_d`` and settles after at most two blocks.
 
 Contraction. The periods are cut into blocks of :attr:`SettlingRule.block_length`
@@ -58,9 +58,9 @@ __all__ = [
 
 #: A divisor's mismatch below this many tolerances that still decreases defers a multiple.
 DIVISOR_WATCH = 1e4
-#: A divisor still decreases while its last block maximum is this many tolerances below the one
-#: before (on a period-q orbit the block maxima of m_d agree to 2 tol: both ends repeat to tol).
-DIVISOR_BLOCK_MARGIN = 4.0
+#: A divisor still decreases while its last block maximum is below this fraction of the one before
+#: (on a period-q orbit the block maxima of m_d agree to about 2 tol / m_d).
+DIVISOR_BLOCK_DECAY = 0.99
 #: The confirmation counts periods with m_q below this fraction of the tolerance: a decaying
 #: mismatch oscillates (complex multipliers), and the record window after it must stay below tol.
 SETTLE_FRACTION = 0.1
@@ -261,15 +261,14 @@ class SettlingTracker:
         return False
 
     def block_decays(self, d: int) -> bool:
-        """The block maxima of ``m_d`` still fall (by more than :data:`DIVISOR_BLOCK_MARGIN`
-        tolerances from the second-last to the last completed block); unknown, so presumed,
-        before two blocks.
+        """The block maxima of ``m_d`` still fall (the last completed one below
+        :data:`DIVISOR_BLOCK_DECAY` times the one before); unknown, so presumed, before two blocks.
 
         Block maxima, not ``m_d(n)`` against ``m_d(n - q)``: once ``m_q <= tol`` the two differ
         by at most ``2 tol``, so single values cannot tell a slow spiral from a period-``q`` orbit."""
         if self.blocks < 2:
             return True
-        return bool(self.history[d, -1] < self.history[d, -2] - DIVISOR_BLOCK_MARGIN * self.rule.tol)
+        return bool(self.history[d, -1] < DIVISOR_BLOCK_DECAY * self.history[d, -2])
 
     def outcome(self) -> SettlingOutcome:
         """The verdict at the current state (call it when the transient ends)."""

@@ -19,7 +19,7 @@ from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState
 from wedgemc.model.params import Parameters
 from wedgemc.model.segments import Segment
-from wedgemc.simulation.engines import kernel_verdicts
+from wedgemc.simulation.kernel_verdicts import kernel_verdicts
 from wedgemc.simulation.orbit import EVENT_COLUMNS, OrbitResult, dense_timeseries, resolve_periods
 from wedgemc.reference.records import Piece
 from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
