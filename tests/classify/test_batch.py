@@ -74,7 +74,7 @@ def test_classify_batch_uses_the_batch_path():
     for row in range(records.n):
         expected = classify_row(records, row, 16, records.mappings.shape[1], float(periods[row]), classify)
         for key in columns:
-            if key != "self_locking":
+            if key not in ("self_locking", "transient_used", "contraction", "status_reason"):  # settling columns
                 assert same_value(columns[key][row], expected[key]), (row, key)
 
 

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+
 import pytest
 from matplotlib.image import imread
 
 from tests.orbits.conftest import CASES
+from wedgemc.contract.settings import IntegrateSettings
 from wedgemc.errors import ConfigError
 from wedgemc.model.params import Parameters
 from wedgemc.simulation.api import simulate
@@ -46,7 +48,8 @@ def test_period_doubling_is_detected_where_the_simulated_attractor_doubles_its_p
 
 def test_a_word_change_ends_the_branch_as_grazing_and_a_new_branch_starts():
     """Generic set along Omega: P_5^3 gives way to P_5^2 near 3.495 (an impact disappears)."""
-    frame = continue_orbit(Parameters.from_preset("generic"), "Omega", [3.4, 3.5, 3.6], start_value=3.4)
+    frame = continue_orbit(Parameters.from_preset("generic"), "Omega", [3.4, 3.5, 3.6], start_value=3.4,
+                           integrate=IntegrateSettings(transient_periods=200))  # not about settling
     grazing = frame[frame["bifurcation"] == "grazing"]
     assert len(grazing) == 1
     row = grazing.iloc[0]
