@@ -98,3 +98,20 @@ def test_kernel_and_reference_agree_on_settling(instances, kernel_table):
     decaying = np.isfinite(reference["contraction"])
     np.testing.assert_allclose(kernel_table.loc[decaying, "contraction"], reference.loc[decaying, "contraction"],
                                rtol=1e-6)
+
+
+def test_taichi_converging_row_is_accelerated_like_the_reference():
+    """A too-small cap leaves the Omega = 6 P5 orbit converging; accelerate hands the row to
+    the reference run's Newton path, in the ensemble and in one-instance simulate."""
+    from tests.reference.test_auto_transient import OMEGA6, random_free_states
+    from wedgemc.simulation.api import simulate
+
+    initial = random_free_states(1, seed=11)[0]
+    integrate = {"transient_periods": "auto", "max_periods": 150}
+    slow = simulate(OMEGA6, initial, integrate=integrate, engine="taichi").summary
+    reference = simulate(OMEGA6, initial, integrate=integrate, engine="reference").summary
+    assert slow["status"] == slow["structure_family"] == reference["status"] == "converging"
+    assert slow["contraction"] == pytest.approx(reference["contraction"], rel=1e-6)
+    fast = simulate(OMEGA6, initial, integrate=integrate, classify={"accelerate": True}, engine="taichi").summary
+    assert fast["status"] == "periodic"
+    assert fast["status_reason"].startswith("periodic by Newton refinement after 150 periods")
