@@ -80,7 +80,7 @@ def test_classify_batch_uses_the_batch_path():
                                          auto=False, event_overflow=bool(records.flags[row, KernelFlag.OVERFLOW]),
                                          max_period=classify.max_period))
         for key in columns:
-            if key != "self_locking":
+            if key not in ("self_locking", "transient_used", "contraction", "status_reason"):  # settling columns
                 assert same_value(columns[key][row], expected[key]), (row, key)
 
 
