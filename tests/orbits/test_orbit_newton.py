@@ -69,7 +69,8 @@ def test_a_word_change_during_newton_is_refused():
     """Generic set: the P_5^3 orbit ends near Omega = 3.495; Newton at 3.499 from the fixed
     point at 3.49375 has the right word at the start but an iterate leaves it."""
     params = Parameters.from_preset("generic", Omega=3.4)
-    orbit = refine_simulated(simulate(params, engine="reference"), check=False)
+    fixed = {"transient_periods": 200}  # not about settling: the start of the published case
+    orbit = refine_simulated(simulate(params, integrate=fixed, engine="reference"), check=False)
     for omega in (3.45, 3.475, 3.4875, 3.49375):
         orbit = refine_at(params.replace(Omega=omega), orbit.state, 1, section_time=orbit.section_time,
                           word=orbit.word)
