@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from wedgemc.errors import ConfigError
@@ -97,6 +97,8 @@ def test_stick_bounds_hold_on_dense_samples(d, s0, phase0, interval, direction, 
 @settings(max_examples=200, deadline=None)
 @given(st.floats(1e-6, 10.0), st.floats(-10.0, 10.0), st.floats(-100.0, 100.0), st.floats(0.0, 1e3),
        st.floats(1e-3, 5.0))
+# Found by hypothesis: with a tiny M the textbook quadratic formula lost the minimum at -F1/F2.
+@example(F0=1.0, F1=-3.0, F2=2.0, M=2.2250738585072014e-308, h=3.0)
 def test_certified_step_keeps_the_cubic_above_the_threshold(F0, F1, F2, M, h):
     s = certified_step(F0, F1, F2, M, h, 0.0)
     assert 0.0 <= s <= h

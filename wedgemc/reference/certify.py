@@ -135,8 +135,14 @@ def certified_step(F0: float, F1: float, F2: float, M: float, h: float, threshol
     if M > 0.0:
         d = F2 * F2 + 2.0 * M * F1
         if d >= 0.0:
+            # Roots of -(M/2) s^2 + F2 s + F1 in the cancellation-free form: with a tiny M the
+            # textbook (F2 - w) / M loses the finite root (-F1 / F2) to round-off.
             w = math.sqrt(d)
-            c1, c2 = (F2 - w) / M, (F2 + w) / M
+            q = -0.5 * (F2 + math.copysign(w, F2))
+            if q != 0.0:
+                c1, c2 = sorted((-2.0 * q / M, F1 / q))
+            else:  # F2 = 0 and d = 0: a double root at 0
+                c1 = c2 = 0.0
     elif F2 != 0.0:
         c1 = -F1 / F2
     ends = (min(max(c1, 0.0), h), min(max(c2, 0.0), h), h)
