@@ -92,6 +92,9 @@ def test_kernel_and_reference_agree_on_settling(instances, kernel_table):
     assert (kernel_table["transient_used"] == reference["transient_used"]).all()
     settled = reference["status_reason"].str.startswith("settled")
     assert settled.sum() >= 8
+    # Rows ended early by the no-decay rule (before the cap), at the same period in both.
+    stopped = reference["status_reason"].str.startswith("no decay") & (reference["transient_used"] < AUTO.max_periods)
+    assert stopped.sum() >= 1
     for column in ("status", "period", "structure", "structure_family"):
         assert (kernel_table.loc[settled, column] == reference.loc[settled, column]).all(), column
     assert (kernel_table["status"] == reference["status"]).mean() >= 0.9

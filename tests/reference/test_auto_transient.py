@@ -13,6 +13,7 @@ from wedgemc.model.initial import InitialState
 from wedgemc.model.params import PRESETS, Parameters
 from wedgemc.simulation.api import simulate
 from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
+from wedgemc.reference.settling import NO_DECAY_BLOCKS, SettlingRule
 
 AUTO = {"transient_periods": "auto"}
 OMEGA6 = Parameters(**{**PRESETS["generic"], "Omega": 6.0})
@@ -98,7 +99,8 @@ def test_too_small_cap_gives_converging_and_acceleration_makes_it_periodic():
 
 
 def test_chaos_like_instance_is_aperiodic_with_no_decay():
-    """A golden aperiodic case stays aperiodic: its mismatch never decays."""
+    """A golden aperiodic case stays aperiodic: its mismatch never decays, so the transient
+    ends at the first block end the no-decay rule allows, long before the cap."""
     cases = [c for c in load_cases() if c.row["status"] == "aperiodic"]
     if not cases:
         pytest.skip("no aperiodic validation case")
@@ -108,7 +110,11 @@ def test_chaos_like_instance_is_aperiodic_with_no_decay():
     summary = simulate(case.params, case.initial, integrate=integrate, classify=case.classify, engine="reference").summary
     assert summary["status"] == "aperiodic"
     assert math.isnan(summary["contraction"])
-    assert summary["status_reason"] == "no decay within 600 periods"
+    rule = SettlingRule.for_instance(case.classify.max_period, integrate.record_periods,
+                                     case.classify.periodicity_tol, integrate.max_periods, case.params.Omega)
+    stop = NO_DECAY_BLOCKS * rule.block_length
+    assert stop < integrate.max_periods
+    assert summary["status_reason"] == f"no decay within {stop} periods"
 
 
 @pytest.mark.parametrize("case", [c for c in load_cases() if c.row["status"] == "periodic"],

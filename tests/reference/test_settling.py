@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from wedgemc.reference.settling import (
-    SETTLE_FRACTION, SettlingRule, SettlingTracker, confirmation_periods, geometric_decay,
+    HISTORY_BLOCKS, NO_DECAY_BLOCKS, SETTLE_FRACTION, SettlingRule, SettlingTracker, confirmation_periods,
+    geometric_decay, mismatch_falls,
 )
 
 OMEGA = 2.0
@@ -126,3 +127,82 @@ def test_rule_validation():
     with pytest.raises(ValueError, match="max_period"):
         SettlingRule(0, 1e-6, 100, 1.0)
     assert SettlingRule.for_instance(16, 20, 1e-6, 100, 1.0).max_period == 10
+
+
+def feed_until_done(tracker: SettlingTracker, states) -> int:
+    """Feed states until the transient would end (settled or no decay); returns that index (-1: never)."""
+    for n, s in enumerate(states):
+        tracker.observe(0, *map(float, s), -1.0, 1.0)
+        if tracker.done:
+            return n
+    return -1
+
+
+def test_mismatch_falls_only_on_a_sustained_drop():
+    assert not mismatch_falls([1.0, 0.95, 1.05, 0.98, 1.02, 1.0])  # fluctuating, no decay
+    assert not mismatch_falls([1.0, 1.0, 1.0, 0.99, 0.985, 0.98])  # decreasing, but by 2 % only
+    assert not mismatch_falls([1.0, 0.9, 0.8, 0.7, 0.75, 0.5])  # a rise among the last four
+    assert mismatch_falls([1.2, 1.3, 1.0, 0.99, 0.97, 0.95])  # the last four fall by 4 %
+    assert not mismatch_falls([math.inf] * 6)  # modes keep differing
+    assert mismatch_falls([math.inf] * 3 + [1.0, 0.9, 0.8])  # modes agree again and the mismatch falls
+    assert mismatch_falls([math.nan] * 3 + [1.0] * 3)  # history incomplete: no verdict
+
+
+def test_every_geometric_decay_falls():
+    rng = np.random.default_rng(5)
+    accepted = 0
+    for _ in range(2000):
+        maxima = np.cumprod(rng.uniform(0.7, 1.0, HISTORY_BLOCKS))
+        if math.isfinite(geometric_decay(maxima)):
+            accepted += 1
+            assert mismatch_falls(maxima)
+    assert accepted > 50
+
+
+def test_quasi_periodic_mismatch_ends_the_transient_after_the_no_decay_blocks():
+    """An irrational rotation never repeats and its mismatch does not decay: the transient
+    ends at the first block end allowed, far before the cap."""
+    cap = 4000
+    n = np.arange(cap + 1)
+    angle = 2 * np.pi * n * (math.sqrt(5) - 1) / 2
+    states = np.stack([np.cos(angle), np.sin(angle), 0.3 * np.cos(2 * angle), 0 * n], axis=1)
+    tracker = SettlingTracker(rule(max_periods=cap))
+    block = tracker.rule.block_length
+    assert feed_until_done(tracker, states) == NO_DECAY_BLOCKS * block < cap
+    assert tracker.stalled and not tracker.settled
+    assert not tracker.outcome().decaying
+
+
+def test_mode_switching_without_repetition_ends_the_transient_early():
+    cap = 4000
+    rng = np.random.default_rng(11)
+    tracker = SettlingTracker(rule(max_periods=cap))
+    for n in range(cap + 1):
+        tracker.observe(int(rng.integers(0, 2)), *rng.uniform(-1, 1, 4), -1.0, 1.0)
+        if tracker.done:
+            break
+    assert tracker.stalled and NO_DECAY_BLOCKS * tracker.rule.block_length <= n < cap
+
+
+@pytest.mark.parametrize("rotation", [0.0, 2 * np.pi / 5])
+def test_slow_decay_is_run_to_the_cap_and_stays_converging(rotation):
+    """A transient decaying by 0.999 a period (with complex multipliers when rotating) is not
+    stopped: its block maxima fall by about 0.9 every block."""
+    cap = 4000
+    n = np.arange(cap + 1)
+    radius, angle = 0.999 ** n, rotation * n
+    states = np.stack([0.2 + radius * np.cos(angle), radius * np.sin(angle), 0.5 + 0 * n, 0 * n], axis=1)
+    tracker = SettlingTracker(rule(max_periods=cap, tol=1e-12))
+    assert feed_until_done(tracker, states) == -1
+    assert not tracker.stalled and tracker.blocks > NO_DECAY_BLOCKS + HISTORY_BLOCKS
+    outcome = tracker.outcome()
+    assert outcome.decaying and outcome.contraction == pytest.approx(0.999, rel=1e-3)
+
+
+def test_kernel_uses_the_same_no_decay_constants():
+    from wedgemc.engine import settling as kernel_rule
+    from wedgemc.reference import settling as reference_rule
+
+    assert kernel_rule.NO_DECAY_BLOCKS == reference_rule.NO_DECAY_BLOCKS
+    assert kernel_rule.FALL_BLOCKS == reference_rule.FALL_BLOCKS
+    assert kernel_rule.NO_DECAY_FALL == reference_rule.NO_DECAY_FALL

@@ -47,7 +47,8 @@ from wedgemc.engine.kernel_state import (  # noqa: F401
     save_state, separation_of, stick_label,
 )
 from wedgemc.engine.settling import (
-    WINDOW_PENDING, SettlingRule, Tracker, begin_tracker, load_tracker, note_segment_x1, observe_period, save_tracker,
+    WINDOW_PENDING, SettlingRule, Tracker, begin_tracker, load_tracker, no_decay, note_segment_x1, observe_period,
+    save_tracker,
 )
 
 NEVER = 2**31 - 1  # a stop period no run reaches
@@ -352,12 +353,13 @@ def record_strobe(st: ti.template(), n: ti.i32, strobe_mode: ti.types.ndarray(),
 
 @ti.func
 def period_start(st: ti.template(), inst: ti.template(), tr: ti.template(), rule: ti.template(),
-                 strobe_mode: ti.types.ndarray(), strobe_state: ti.types.ndarray(), i: ti.i32):
-    """Head of a forcing period: an ``"auto"`` transient that has settled (or reached the cap)
-    opens its window here; the window's first strobe; past the window, close or stop."""
+                 strobe_mode: ti.types.ndarray(), strobe_state: ti.types.ndarray(), settle_q: ti.types.ndarray(),
+                 i: ti.i32):
+    """Head of a forcing period: an ``"auto"`` transient that has settled, shows no decay at a
+    block's end, or reached the cap, opens its window here; the window's first strobe; past the window, close or stop."""
     st.at_period_start = 0
     if tr.first == WINDOW_PENDING:
-        if tr.period > 0 or st.j >= rule.max_periods:
+        if tr.period > 0 or st.j >= rule.max_periods or no_decay(tr, rule, settle_q, i) != 0:
             open_window(st, inst, tr)
         else:
             tr.low = st.x1
@@ -448,7 +450,7 @@ def run_periods(st: ti.template(), inst: ti.template(), tr: ti.template(), rule:
         if st.at_period_start != 0:
             if st.j >= stop_period:
                 break  # suspended at a period boundary: the state says where to go on
-            period_start(st, inst, tr, rule, strobe_mode, strobe_state, i)
+            period_start(st, inst, tr, rule, strobe_mode, strobe_state, settle_q, i)
         if st.running == 0:
             break
         window = in_window(st, inst)

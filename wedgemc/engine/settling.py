@@ -30,6 +30,9 @@ MIN_CONFIRMATION = 4
 SETTLE_FRACTION = 0.1
 DIVISOR_WATCH = 1e4
 DIVISOR_BLOCK_DECAY = 0.99
+NO_DECAY_BLOCKS = 12
+FALL_BLOCKS = 4
+NO_DECAY_FALL = 0.97
 
 
 @ti.dataclass
@@ -119,6 +122,34 @@ def divisor_contracts(tr: ti.template(), rule: ti.template(), per_q: ti.types.nd
                 if tr.blocks < 2 or per_q[i, d, last] < DIVISOR_BLOCK_DECAY * per_q[i, d, last - 1]:
                     contracts = 1
     return contracts
+
+
+@ti.func
+def no_decay(tr: ti.template(), rule: ti.template(), per_q: ti.types.ndarray(), i: ti.i32) -> ti.i32:
+    """Whether the block just completed ends the transient for lack of decay (the reference's
+    ``stalled``): unsettled, at least ``NO_DECAY_BLOCKS`` blocks, and at no ``q`` the last
+    ``FALL_BLOCKS`` block maxima strictly decreasing to at most ``NO_DECAY_FALL`` times the
+    first of them (``mismatch_falls``). Evaluated at the head of the period after the block's
+    last state (``tr.n`` on a block end), from the kept history only, so a resumed chunk
+    decides the same."""
+    stalled = 0
+    if tr.period == 0 and tr.blocks >= NO_DECAY_BLOCKS and tr.n > 0 and tr.n % rule.block_length == 0:
+        stalled = 1
+        first = Q_HISTORY + rule.history - FALL_BLOCKS
+        for q in range(1, rule.q_max + 1):
+            if stalled != 0:
+                falls = 1
+                for b in range(first, first + FALL_BLOCKS):
+                    value = per_q[i, q, b]
+                    if value != value:
+                        falls = 2  # missing: no verdict, as a fall
+                    elif falls == 1 and b > first and not value < per_q[i, q, b - 1]:
+                        falls = 0
+                if falls == 1 and not per_q[i, q, first + FALL_BLOCKS - 1] <= NO_DECAY_FALL * per_q[i, q, first]:
+                    falls = 0
+                if falls != 0:
+                    stalled = 0
+    return stalled
 
 
 @ti.func

@@ -300,7 +300,7 @@ class ReferenceIntegrator:
         if tracker is not None:
             tracker.observe(int(self.mode), self.x1, self.y1, self.x2, self.y2, self.x1, self.x1)
         while True:
-            if self.window_first is None and (tracker.settled or self.j >= self.settings.max_periods):
+            if self.window_first is None and (tracker.done or self.j >= self.settings.max_periods):
                 self.open_window()
             first = self.window_first
             if first is not None and self.j == first:

@@ -38,6 +38,16 @@ average (:func:`geometric_decay`). Its per-period factor is
 ``(M_last / M_first) ** (1 / (B (k - 1)))``. Chaotic and quasi-periodic motion gives
 block maxima that stay put, so it is never taken for a slow transient.
 
+No decay: an early end. Once :data:`NO_DECAY_BLOCKS` blocks are complete, the transient
+ends at the first completed block after which the mismatch may decay at no ``q``
+(:func:`mismatch_falls` false for every ``q``: the last :data:`FALL_BLOCKS` block maxima
+do not both strictly decrease and fall by :data:`NO_DECAY_FALL`). The instance is then
+recorded from there, as at ``max_periods``. This is the complement of a looser decay test
+than the one of ``converging`` (fewer blocks, no per-block share, a smaller total fall):
+every ``q`` that would count as decaying geometrically also falls, so a slow transient is
+run on; the block maxima of a chaotic or quasi-periodic orbit's mismatch stay near the
+attractor's extent and do not keep falling, and repeated mode changes (``inf``) never fall.
+
 Memory is fixed per instance: ``2 q_max + 1`` states, ``q_max`` per-period ranges, one run
 length and ``HISTORY_BLOCKS + 1`` block maxima per ``q``; every step is a loop over ``q``
 with no allocation, so a kernel can run exactly this per thread. This module imports only
@@ -52,8 +62,8 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
-    "HISTORY_BLOCKS", "MIN_CONFIRMATION", "MIN_TOTAL_DECAY", "SettlingOutcome", "SettlingRule",
-    "SettlingTracker", "confirmation_periods", "geometric_decay",
+    "HISTORY_BLOCKS", "MIN_CONFIRMATION", "MIN_TOTAL_DECAY", "NO_DECAY_BLOCKS", "SettlingOutcome", "SettlingRule",
+    "SettlingTracker", "confirmation_periods", "geometric_decay", "mismatch_falls",
 ]
 
 #: A divisor's mismatch below this many tolerances that still decreases defers a multiple.
@@ -72,6 +82,13 @@ HISTORY_BLOCKS = 6
 BLOCKS_PER_CAP = 40
 #: The kept block maxima must fall at least by this factor to count as a geometric decay.
 MIN_TOTAL_DECAY = 0.9
+#: Completed blocks before a transient may end for lack of decay (``NO_DECAY_BLOCKS / BLOCKS_PER_CAP``
+#: of ``max_periods``, when ``max_periods / 40 >= q_max``).
+NO_DECAY_BLOCKS = 12
+#: The last this many block maxima decide whether a mismatch may still decay (:func:`mismatch_falls`)...
+FALL_BLOCKS = 4
+#: ... and they must fall at least by this factor (looser than MIN_TOTAL_DECAY over HISTORY_BLOCKS).
+NO_DECAY_FALL = 0.97
 #: Every block must decay at least this fraction (in log) of the average decay.
 MIN_BLOCK_DECAY_SHARE = 0.5
 # Floors of the scales, as in the classifier (a constant coordinate compares equal).
@@ -111,6 +128,20 @@ def geometric_decay(maxima: np.ndarray) -> float:
     if np.any(ratios > mean_ratio ** MIN_BLOCK_DECAY_SHARE):
         return math.nan
     return float(mean_ratio)
+
+
+def mismatch_falls(maxima: np.ndarray) -> bool:
+    """Whether the mismatch may still decay: the last :data:`FALL_BLOCKS` kept block maxima
+    (oldest first) strictly decrease and the last is at most :data:`NO_DECAY_FALL` times the
+    first of them; also true while any is missing (NaN), so no early end.
+
+    ``inf`` (modes differ) repeated never falls; a finite maximum after an ``inf`` does. A
+    sequence that :func:`geometric_decay` accepts always falls (its last three ratios multiply
+    to at most ``MIN_TOTAL_DECAY ** 0.3 < NO_DECAY_FALL``)."""
+    m = np.asarray(maxima, dtype=float)[-FALL_BLOCKS:]
+    if m.size < FALL_BLOCKS or np.any(np.isnan(m)):
+        return True
+    return bool(np.all(m[1:] < m[:-1]) and m[-1] <= NO_DECAY_FALL * m[0])
 
 
 @dataclass(frozen=True)
@@ -206,10 +237,16 @@ class SettlingTracker:
         self.last = np.full(q_max + 1, math.nan)  # m_q of the latest state
         self.n = -1  # index of the latest state
         self.period = 0  # settled q
+        self.stalled = False  # no decay at any q after NO_DECAY_BLOCKS blocks: the transient ends
 
     @property
     def settled(self) -> bool:
         return self.period > 0
+
+    @property
+    def done(self) -> bool:
+        """Settled, or stalled (no decay at any ``q``, see the module docstring): the transient ends."""
+        return self.settled or self.stalled
 
     def observe(self, mode: int, x1: float, y1: float, x2: float, y2: float, x1_low: float,
                 x1_high: float) -> bool:
@@ -241,6 +278,8 @@ class SettlingTracker:
             self.history[:, -1] = self.block_max
             self.block_max[:] = 0.0
             self.blocks += 1
+            if self.period == 0 and self.blocks >= NO_DECAY_BLOCKS:
+                self.stalled = not any(mismatch_falls(self.history[q]) for q in range(1, q_max + 1))
         return self.settled
 
     def mismatch(self, n: int, q: int, pos: float, vel: float) -> float:
