@@ -95,7 +95,7 @@ def _reason(status: str, period: int, used: int, auto: bool, overflow: bool, max
             return f"settled on period {period} after {used} periods"
         return f"settled after {used} periods, but the record window is {status}"
     if status == Status.PERIODIC.label:
-        return f"periodic in the record window after the cap of {used} periods"
+        return f"periodic in the record window after {used} unsettled periods"
     if status == Status.UNCONVERGED.label:
         return f"last state repeats an earlier one, no decay within {used} periods"
     return f"no decay within {used} periods"
