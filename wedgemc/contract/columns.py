@@ -23,7 +23,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Column:
-    """One column: ``name`` (may hold a ``{placeholder}``), ``dtype``, ``unit``, ``description``."""
+    """One column: ``name`` (may hold a template field such as ``{axis}``), ``dtype``, ``unit``, ``description``."""
 
     name: str
     dtype: str

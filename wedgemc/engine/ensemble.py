@@ -43,7 +43,8 @@ def settling_rule(integrate: IntegrateSettings, classify: ClassifySettings) -> S
 
 
 def settling_buffers(rows: int, rule: SettlingRule | None) -> dict[str, np.ndarray]:
-    """The kernel's per-instance settling buffers (``None``: a fixed transient, placeholders)."""
+    """The kernel's per-instance settling buffers; with ``rule = None`` (a fixed transient) the
+    kernel never reads the history buffers, so they shrink to one row of width one."""
     q, width = (rule.max_period, HISTORY_BLOCKS) if rule is not None else (1, 1)
     full = rows if rule is not None else 1
     return dict(settle_ints=np.zeros((rows, R.N_SETTLING_FIELDS), np.int32), settle_reals=np.zeros((rows, 2)),

@@ -10,6 +10,7 @@ the window's switching events (:data:`wedgemc.contract.columns.SWITCHING`).
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Any, ClassVar
 
@@ -71,7 +72,7 @@ def _concat(parts: list[pd.DataFrame]) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)[list(SWITCHING_COLUMNS)] if parts else empty_events()
 
 
-class Engine:
+class Engine(ABC):
     """Protocol of an ensemble engine (subclass it and :func:`register_engine` it).
 
     ``run`` integrates and classifies every row of a prepared table
@@ -91,14 +92,16 @@ class Engine:
         self.batch_size = batch_size
         self.initial_mode = initial_mode
 
+    @abstractmethod
     def run(self, prepared: pd.DataFrame, progress: ProgressCallback | None = None,
             record_events: bool = False) -> EnsembleRun:
-        raise NotImplementedError
+        """Result columns, events (or ``None``) and the truncated-record count of ``prepared``."""
 
     @classmethod
+    @abstractmethod
     def simulate(cls, params: Any, initial: InitialState, periods: int | str | None,
                  integrate: IntegrateSettings, classify: ClassifySettings, samples_per_period: int) -> Any:
-        raise NotImplementedError
+        """One instance in full, as an :class:`~wedgemc.simulation.orbit.OrbitResult`."""
 
     @classmethod
     def check_settings(cls, integrate: IntegrateSettings) -> None:
