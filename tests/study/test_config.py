@@ -194,6 +194,8 @@ ERROR_CASES = [
     ("integrate-unknown", with_tables(integrate={"record_period": 3}), "integrate.record_period"),
     ("integrate-float", with_tables(integrate={"record_periods": 3.0}), "integrate.record_periods"),
     ("integrate-tol", with_tables(integrate={"v_stick_tol": -1}), "integrate.v_stick_tol"),
+    ("integrate-cap-low", with_tables(integrate={"max_steps_per_period": 128}), "integrate.max_steps_per_period"),
+    ("integrate-cap-float", with_tables(integrate={"max_steps_per_period": 1e5}), "integrate.max_steps_per_period"),
     ("classify-unknown", with_tables(classify={"maxperiod": 3}), "classify.maxperiod"),
     ("classify-refine", with_tables(classify={"refine": 1}), "classify.refine"),
     # [atlas]
@@ -309,7 +311,8 @@ def test_full_config_round_trip(tmp_path):
     assert data["vary"]["x2_0"] == {"dist": "choice", "values": [-0.1, -0.05, 0.0]}
     assert data["initial"] == {"t0": 0.0, "x1": 0.0, "y1": 0.0, "x2": -0.1, "y2": 0.0, "mode": "auto"}
     assert data["integrate"] == {"transient_periods": 100, "max_periods": 5000, "record_periods": 16,
-                                 "steps_per_period": 256, "v_stick_tol": 1e-5, "max_events_per_period": 20000,
+                                 "steps_per_period": 256, "max_steps_per_period": 16384, "v_stick_tol": 1e-5,
+                                 "max_events_per_period": 20000,
                                  "detection": "grid"}
     assert data["classify"] == {"max_period": 8, "periodicity_tol": 1e-6, "refine": False, "accelerate": False}
     assert data["atlas"] == {"axes": ["theta", "mu"], "bins": [20, 10], "confidence": 0.95}

@@ -20,7 +20,7 @@ from typing import Any
 
 from wedgemc.contract.status import Status
 
-__all__ = ["SETTLING_COLUMNS", "settling_columns"]
+__all__ = ["SETTLING_COLUMNS", "grid_cap_reason", "grid_capped_columns", "settling_columns"]
 
 #: Columns added by :func:`settling_columns` (besides a possibly changed ``status``).
 SETTLING_COLUMNS: tuple[str, ...] = ("transient_used", "contraction", "status_reason")
@@ -99,3 +99,28 @@ def _reason(status: str, period: int, used: int, auto: bool, overflow: bool, max
     if status == Status.UNCONVERGED.label:
         return f"last state repeats an earlier one, no decay within {used} periods"
     return f"no decay within {used} periods"
+
+
+def grid_cap_reason(steps_needed: float, max_steps: int) -> str:
+    """``status_reason`` of an instance not integrated because its detection grid exceeds the cap."""
+    return f"detection grid needs {int(steps_needed)} steps per period > max_steps_per_period = {int(max_steps)}"
+
+
+def grid_capped_columns(steps_needed: float, max_steps: int, self_locking: bool) -> dict[str, Any]:
+    """Every result column of an instance over ``[integrate] max_steps_per_period``.
+
+    Such an instance is never integrated (README, *Configuration*, ``[integrate]``): it is
+    ``unconverged`` with period 0, no mapping (structure ``"{}"``), NaN for every measured
+    quantity, ``transient_used`` 0 and :func:`grid_cap_reason`. Shared by both engines so
+    their rows are identical.
+    """
+    nan = math.nan
+    return {
+        "status": Status.UNCONVERGED.label, "period": 0, "structure": "{}",
+        "structure_family": Status.UNCONVERGED.label, "n_impacts": nan, "stuck_fraction": nan,
+        "stick_fraction": nan, "stuck_prone": False, "self_locking": bool(self_locking),
+        "x1_min": nan, "x1_max": nan, "accel1_min": nan, "accel1_max": nan,
+        "friction_work_up": nan, "friction_work_down": nan, "transient_used": 0, "contraction": nan,
+        "status_reason": grid_cap_reason(steps_needed, max_steps), "strobe_x1": nan, "strobe_y1": nan,
+        "strobe_x2": nan, "strobe_y2": nan, "word": (),
+    }

@@ -37,6 +37,16 @@ class IntegrateSettings:
         Detection steps per forcing period (>= 8). Events are located exactly inside a
         step; the step is further refined so that it never exceeds 1/16 of the fastest
         natural period of the instance (needed at very low ``Omega``).
+    max_steps_per_period
+        Bound of the work per instance (an integer >= ``steps_per_period``, default
+        16384): an instance whose refined detection grid would need more steps per
+        forcing period is not integrated; it ends ``unconverged`` with a
+        ``status_reason`` naming the cap and the steps it needed (README,
+        *Configuration*). Decided from the grid size before any integration, identically
+        in both engines. The default is met by no instance of the shipped studies or of
+        the random generic/field mixes (at most 5120 steps there, at ``steps_per_period
+        = 1024``) and by the stiff, light or slowly forced instances of extreme ranges
+        that would otherwise cost minutes each.
     v_stick_tol
         Capture tolerance on the post-impact relative velocity (README, *Events and transitions*), > 0.
     max_events_per_period
@@ -52,6 +62,7 @@ class IntegrateSettings:
     max_periods: int = 5000
     record_periods: int = 32
     steps_per_period: int = 256
+    max_steps_per_period: int = 16384
     v_stick_tol: float = 1e-5
     max_events_per_period: int = 20000
     detection: str = "grid"
@@ -66,6 +77,11 @@ class IntegrateSettings:
         _check_int(self, "integrate", "record_periods", 2)
         _check_int(self, "integrate", "steps_per_period", 8)
         _check_int(self, "integrate", "max_events_per_period", 1)
+        cap = self.max_steps_per_period
+        if isinstance(cap, bool) or not isinstance(cap, int) or cap < self.steps_per_period:
+            raise ConfigError("integrate.max_steps_per_period", cap,
+                              f"an integer >= steps_per_period = {self.steps_per_period} (default 16384)",
+                              "Raise max_steps_per_period together with steps_per_period.")
         tol = self.v_stick_tol
         if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0:
             raise ConfigError("integrate.v_stick_tol", tol, "a finite velocity tolerance > 0 (default 1e-5)")
@@ -78,6 +94,10 @@ class IntegrateSettings:
     def auto_transient(self) -> bool:
         """Whether the transient ends by the settling rule (``transient_periods = "auto"``)."""
         return self.transient_periods == AUTO_TRANSIENT
+
+    def grid_capped(self, steps_needed: float) -> bool:
+        """Whether a detection grid of ``steps_needed`` steps per period exceeds ``max_steps_per_period``."""
+        return steps_needed > self.max_steps_per_period
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any] | None) -> "IntegrateSettings":

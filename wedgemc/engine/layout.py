@@ -60,6 +60,14 @@ def detection_steps(period: np.ndarray, fastest_rate: np.ndarray, steps_per_peri
     return steps_per_period * factor
 
 
+def grid_steps(prepared: pd.DataFrame, settings: IntegrateSettings) -> np.ndarray:
+    """Detection steps per period of every row (:func:`detection_steps`), as ``pack_instances`` uses them;
+    rows over ``settings.max_steps_per_period`` are not launched (README, *Configuration*, ``[integrate]``)."""
+    params = {name: prepared[name].to_numpy(np.float64) for name in PARAMETER_NAMES}
+    fastest = coefficient_table(**params)["fastest_rate"]
+    return detection_steps(2.0 * np.pi / params["Omega"], fastest, settings.steps_per_period)
+
+
 def pack_instances(prepared: pd.DataFrame, settings: IntegrateSettings,
                    initial_mode: str = "auto") -> np.ndarray:
     """The ``(N, N_COLUMNS)`` constant matrix of a prepared instance table."""

@@ -108,6 +108,9 @@ class ReferenceIntegrator:
             stuck_time=np.zeros(R), stick_time=np.zeros(R), impacts=np.zeros(R),
             friction_work_up=np.zeros(R), friction_work_down=np.zeros(R),
         )
+        # Bounded work: a grid over the cap is not integrated (README, *Configuration*, [integrate]).
+        self.run.steps_per_period = self.n_steps
+        self.run.grid_capped = settings.grid_capped(self.n_steps)
         # Mutable integration state.
         self.mode = Mode.FREE
         self.direction = 0
@@ -293,6 +296,9 @@ class ReferenceIntegrator:
 
     # --------------------------------------------------------------- main loop
     def integrate(self) -> ReferenceRun:
+        if self.run.grid_capped:  # decided up front from the grid size, as the Taichi engine does
+            self.run.strobe_state[:] = math.nan
+            return self.run
         R = self.settings.record_periods
         tracker = self.tracker
         self.start()

@@ -105,6 +105,10 @@ class ReferenceRun:
     settling: SettlingOutcome | None = None
     #: Closed-form evaluations (one segment at one time) spent locating events, whole run.
     closed_form_evaluations: int = 0
+    #: Detection steps per forcing period of the refined grid (needed, whether used or not).
+    steps_per_period: int = 0
+    #: The grid exceeds ``[integrate] max_steps_per_period``: nothing was integrated.
+    grid_capped: bool = False
 
     @property
     def window_mapping_labels(self) -> np.ndarray:

@@ -72,6 +72,27 @@ def _concat(parts: list[pd.DataFrame]) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)[list(SWITCHING_COLUMNS)] if parts else empty_events()
 
 
+def _with_capped_rows(results: dict[str, list], capped: np.ndarray, steps: np.ndarray, prepared: pd.DataFrame,
+                      max_steps: int) -> dict[str, list]:
+    """The result columns of every row of ``prepared``: ``results`` (of the launched rows, in
+    order) with the rows over the grid cap (:func:`~wedgemc.classify.verdict.grid_capped_columns`) put back."""
+    from wedgemc.classify.verdict import grid_capped_columns
+
+    self_locking = np.tan(prepared["theta"].to_numpy(float)) <= prepared["mu"].to_numpy(float)
+    launched = iter(range(int((~capped).sum())))
+    out: dict[str, list] = {key: [] for key in results}
+    for row, is_capped in enumerate(capped):
+        if is_capped:
+            columns = grid_capped_columns(steps[row], max_steps, bool(self_locking[row]))
+            for key in out:
+                out[key].append(columns[key])
+        else:
+            k = next(launched)
+            for key in out:
+                out[key].append(results[key][k])
+    return out
+
+
 class Engine(ABC):
     """Protocol of an ensemble engine (subclass it and :func:`register_engine` it).
 
@@ -118,6 +139,16 @@ class TaichiEnsembleEngine(Engine):
             record_events: bool = False) -> EnsembleRun:
         from wedgemc.contract.records import N_EVENT_FIELDS, KernelFlag
         from wedgemc.engine.ensemble import TaichiEngine
+        from wedgemc.engine.layout import grid_steps
+
+        # Bounded work: rows whose grid exceeds the cap are decided here and never launched.
+        steps = grid_steps(prepared, self.integrate)
+        capped = self.integrate.grid_capped(steps)
+        every = prepared
+        if capped.any():
+            prepared = prepared.iloc[np.flatnonzero(~capped)]
+            if progress is not None:
+                progress(int(capped.sum()))
         capacity = event_capacity(self.integrate) if record_events else 0
         launch = min(self.batch_size, max(1, len(prepared)))
         if record_events:
@@ -136,6 +167,8 @@ class TaichiEnsembleEngine(Engine):
                 parts.append(self.switching_rows(records, capacity, batch))
             if progress is not None:
                 progress(len(batch))
+        if capped.any():
+            results = _with_capped_rows(results, capped, steps, every, self.integrate.max_steps_per_period)
         return results, (_concat(parts) if record_events else None), truncated
 
     def classify_batch(self, records: Any, prepared: pd.DataFrame) -> dict[str, list]:

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from wedgemc.classify import classify_instance
-from wedgemc.classify.verdict import settling_columns
+from wedgemc.classify.verdict import grid_capped_columns, settling_columns
 from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState, static_equilibrium
 from wedgemc.model.params import Parameters
@@ -149,6 +149,8 @@ def classify_run(run: ReferenceRun, classify: ClassifySettings) -> dict[str, Any
     With the settling columns of :func:`wedgemc.classify.verdict.settling_columns`
     (``transient_used``, ``contraction``, ``status_reason``; ``converging`` where it applies).
     """
+    if run.grid_capped:
+        return grid_capped_columns(run.steps_per_period, run.settings.max_steps_per_period, run.params.self_locking)
     summary = classify_instance(
         run.strobe_mode, run.strobe_state, run.window_mapping_labels, run.window_mapping_periods,
         run.stuck_time, run.stick_time, run.impacts, run.friction_work_up, run.friction_work_down,

@@ -13,8 +13,10 @@ import numpy as np
 import pandas as pd
 
 from wedgemc.classify.records import classify_row, window_mappings
-from wedgemc.contract.records import MAPPING_LABELS, EventField, KernelFlag, MappingLabel
+from wedgemc.classify.verdict import grid_capped_columns
+from wedgemc.contract.records import MAPPING_LABELS, N_EVENT_FIELDS, EventField, KernelFlag, MappingLabel
 from wedgemc.engine.ensemble import TaichiEngine
+from wedgemc.engine.layout import grid_steps
 from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState
 from wedgemc.model.params import Parameters
@@ -36,6 +38,14 @@ def simulate_taichi(params: Parameters, initial: InitialState, periods: int | st
     row = {**params.as_dict(), "t0": initial.t0, "x1_0": initial.x1, "y1_0": initial.y1,
            "x2_0": initial.x2, "y2_0": initial.y2}
     prepared = pd.DataFrame([{"instance_id": 0, **row}])  # params and initial state are validated
+    steps = float(grid_steps(prepared, integrate)[0])
+    if integrate.grid_capped(steps):  # bounded work: not launched, as in the ensemble engine
+        return OrbitResult(summary=grid_capped_columns(steps, integrate.max_steps_per_period, params.self_locking),
+                           events=events_frame(np.zeros((0, N_EVENT_FIELDS)), params, initial, 0),
+                           mappings=pd.DataFrame({"label": np.zeros(0, np.int32), "period": np.zeros(0, np.int32)}),
+                           timeseries=None if periods is None else dense_timeseries(params, initial.t0, [], 0.0, 0.0,
+                                                                                    samples_per_period),
+                           params=params, initial=initial, integrate=integrate, classify=classify, engine="taichi")
     capacity = int(min(MAX_ORBIT_EVENTS, integrate.max_events_per_period * integrate.record_periods + 2))
     engine = TaichiEngine(integrate, classify, batch_size=1, event_capacity=capacity)
     records = engine.run_batch(prepared, initial_mode=initial.mode)
