@@ -14,6 +14,9 @@ Importing wedgemc does not start Taichi (and never needs CUDA); the first Taichi
 call does.
 """
 
+# First: its import time is where a ``wedgemc study`` time split starts (imports are start-up).
+from wedgemc.contract import timing as _timing  # noqa: F401
+
 from wedgemc.contract.version import __version__
 
 from wedgemc.simulation.ensemble import INSTANCE_TABLE_COLUMNS, integrate_ensemble

@@ -15,9 +15,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from wedgemc.commands import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK  # noqa: F401 (the exit codes, also here)
+from wedgemc.contract.timing import CLOCK, IMPORTED_AT
 from wedgemc.contract.version import __version__
 from wedgemc.errors import ConfigError, WedgemcError
 from wedgemc.simulation.engines import DEFAULT_ENGINE, ENGINES
+
+_first_command = True
 
 #: Body of each command: (module, function taking the parsed arguments, returning the exit code).
 COMMANDS = {
@@ -126,6 +129,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``wedgemc`` console script."""
+    global _first_command
+    # A study's time split counts from wedgemc's import in a fresh process (imports are start-up), else from here.
+    CLOCK.mark_start(IMPORTED_AT if _first_command else None)
+    _first_command = False
+    try:
+        return _run_command(argv)
+    finally:
+        CLOCK.take_start_mark()  # a mark a command did not use must not reach a later run_study
+
+
+def _run_command(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -111,6 +111,7 @@ def test_resume_after_kill_9_equals_an_uninterrupted_run(tmp_path):
         stderr = process.communicate()[1]
     assert process.returncode == -signal.SIGKILL, stderr.decode()[-2000:]
     assert shards_at_kill is not None and shards_at_kill < 20
+    assert b"Taichi kernel" not in stderr and b"kernel ready" not in stderr  # --quiet: no compile notice
     summary = run_study(load_config(config), output=out, resume=True, engine=ENGINE, quiet=True)
     assert summary.complete and summary.shards_kept >= 2
     fresh = run_study(load_config(config), output=tmp_path / "fresh", engine=ENGINE, quiet=True)

@@ -10,6 +10,7 @@ import argparse
 import json
 import os
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ from typing import Any
 from wedgemc.commands import EXIT_FAILURE, EXIT_OK, set_overrides
 from wedgemc.study import runner
 from wedgemc.study.config import StudyConfig, load_config
+from wedgemc.study.manifest import Manifest
 from wedgemc.study.progress import ProgressArgument
 from wedgemc.study.runner import StudyError, StudySummary
 
@@ -55,8 +57,24 @@ def _with_report(config: StudyConfig, summary: StudySummary) -> StudySummary:
         return summary
     from wedgemc.report.build import build_report
 
+    started = time.perf_counter()
     # ``seconds`` stays the study's own time: the throughput is the engine's, not the plotting's.
-    return replace(summary, report=build_report(summary.output, config=config).index)
+    summary = replace(summary, report=build_report(summary.output, config=config).index)
+    return _add_report_time(summary, time.perf_counter() - started)
+
+
+def _add_report_time(summary: StudySummary, seconds: float) -> StudySummary:
+    """The report's seconds in the run's time split, in the summary and in ``manifest.json``."""
+    if not summary.time_split:
+        return summary
+    split = dict(summary.time_split)
+    split["report"] = round(split["report"] + seconds, 3)
+    split["total"] = round(split["total"] + seconds, 3)
+    manifest = Manifest.read(summary.output)
+    if manifest.runs:
+        manifest.runs[-1]["time_split"] = split
+        manifest.write()
+    return replace(summary, time_split=split)
 
 
 def study_command(args: argparse.Namespace) -> int:

@@ -15,6 +15,7 @@ import pandas as pd
 
 from wedgemc.contract import records as R
 from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
+from wedgemc.contract.timing import CLOCK
 from wedgemc.engine import layout
 from wedgemc.engine.runtime import ensure_taichi
 from wedgemc.reference.settling import HISTORY_BLOCKS, SettlingRule
@@ -106,16 +107,40 @@ class TaichiEngine:
         consts = np.ascontiguousarray(layout.pack_instances(prepared, self.integrate, initial_mode))
         b, st = self._buffers, self._settling
         if n and self.rule is None:
-            self.kernels.integrate_instances(
-                n, self.integrate.transient_periods, self.integrate.record_periods,
-                self.integrate.max_events_per_period, consts, *(b[name] for name in OUTPUTS), *self._rule_args(),
-                *(st[name] for name in SETTLING))
+            self._launch_fixed(n, consts)
         elif n:
             self._run_chunked(n, consts)
         settling = None
         if self.rule is not None:
             settling = R.SettlingRecords(fields=st["settle_ints"][:n], per_period=st["settle_q"][:n])
         return R.WindowRecords(n=n, **{name: array[:n] for name, array in b.items()}, settling=settling)
+
+    def warm_up(self) -> None:
+        """Launch this run's kernel on zero rows: Taichi compiles a kernel (or loads it from
+        its offline cache) on its first launch in a process, so this is that cost alone."""
+        consts = np.zeros((1, layout.N_COLUMNS))
+        if self.rule is None:
+            self._launch_fixed(0, consts)
+        else:
+            self._launch_chunk(0, consts, 0)
+
+    def _launch_fixed(self, n: int, consts: np.ndarray) -> None:
+        b, st = self._buffers, self._settling
+        with CLOCK.measure("kernel"):
+            self.kernels.integrate_instances(
+                n, self.integrate.transient_periods, self.integrate.record_periods,
+                self.integrate.max_events_per_period, consts, *(b[name] for name in OUTPUTS), *self._rule_args(),
+                *(st[name] for name in SETTLING))
+            self.kernels.ti.sync()
+
+    def _launch_chunk(self, active: int, consts: np.ndarray, start: int) -> None:
+        with CLOCK.measure("kernel"):
+            self.kernels.integrate_chunk(
+                active, 0, self.integrate.record_periods, self.integrate.max_events_per_period, start,
+                self.chunk_periods, self._state["real_state"], self._state["int_state"], consts,
+                *(self._buffers[name] for name in OUTPUTS), *self._rule_args(),
+                *(self._settling[name] for name in SETTLING))
+            self.kernels.ti.sync()
 
     def _run_chunked(self, n: int, consts: np.ndarray) -> None:
         """Launch chunks of periods over the running rows, compacting them to the front."""
@@ -125,11 +150,7 @@ class TaichiEngine:
         active, start = n, 0
         last_period = self.integrate.max_periods + self.integrate.record_periods + 8  # CLOSING_PERIODS, and more
         while active and start <= last_period:
-            self.kernels.integrate_chunk(
-                active, 0, self.integrate.record_periods, self.integrate.max_events_per_period, start,
-                self.chunk_periods, self._state["real_state"], self._state["int_state"], consts,
-                *(self._buffers[name] for name in OUTPUTS), *self._rule_args(),
-                *(self._settling[name] for name in SETTLING))
+            self._launch_chunk(active, consts, start)
             start += self.chunk_periods
             running = self._state["int_state"][:active, running_column] != 0
             if running.all():

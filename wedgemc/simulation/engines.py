@@ -19,6 +19,7 @@ import pandas as pd
 
 from wedgemc.contract.columns import INSTANCE_INITIAL, INSTANCE_RESULTS, SWITCHING, names
 from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
+from wedgemc.contract.timing import CLOCK
 from wedgemc.errors import ConfigError
 from wedgemc.model.initial import InitialState
 from wedgemc.model.params import PARAMETER_NAMES, Parameters
@@ -128,6 +129,9 @@ class Engine(ABC):
     def check_settings(cls, integrate: IntegrateSettings) -> None:
         """Raise a :class:`ConfigError` for settings this engine cannot honour (before any work)."""
 
+    def prepare(self, record_events: bool = False) -> None:
+        """Get ready for :meth:`run` (compile what it needs); nothing by default."""
+
 
 @register_engine
 class TaichiEnsembleEngine(Engine):
@@ -160,7 +164,9 @@ class TaichiEnsembleEngine(Engine):
         for start in range(0, len(prepared), launch):
             batch = prepared.iloc[start:start + launch]
             records = engine.run_batch(batch, self.initial_mode)
-            for key, values in self.classify_batch(records, batch).items():
+            with CLOCK.measure("classification"):
+                columns = self.classify_batch(records, batch)
+            for key, values in columns.items():
                 results[key].extend(values)
             if record_events:
                 truncated += int(np.count_nonzero(records.flags[:, KernelFlag.EVENTS_LOST]))
@@ -170,6 +176,13 @@ class TaichiEnsembleEngine(Engine):
         if capped.any():
             results = _with_capped_rows(results, capped, steps, every, self.integrate.max_steps_per_period)
         return results, (_concat(parts) if record_events else None), truncated
+
+    def prepare(self, record_events: bool = False) -> None:
+        """Compile (or load from Taichi's offline cache) the kernel :meth:`run` launches, with no work."""
+        from wedgemc.engine.ensemble import TaichiEngine
+
+        TaichiEngine(self.integrate, self.classify, arch=self.arch, batch_size=1,
+                     event_capacity=event_capacity(self.integrate) if record_events else 0).warm_up()
 
     def classify_batch(self, records: Any, prepared: pd.DataFrame) -> dict[str, list]:
         """Instance columns of every row of a batch (the vectorised classifier)."""

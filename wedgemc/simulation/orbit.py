@@ -19,6 +19,7 @@ import pandas as pd
 
 from wedgemc.classify import classify_instance
 from wedgemc.classify.verdict import grid_capped_columns, settling_columns
+from wedgemc.contract.timing import CLOCK
 from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState, static_equilibrium
 from wedgemc.model.params import Parameters
@@ -113,10 +114,12 @@ def simulate_reference(params: Parameters, initial: InitialState, periods: int |
     """:func:`simulate` on the pure-Python reference integrator."""
     # The window of an auto transient starts where the settling rule says: keep its pieces.
     keep_from = initial.t0 + (0 if integrate.auto_transient else integrate.transient_periods) * params.period
-    run = integrate_reference(params, initial, integrate, keep_pieces_from=None if periods is None else keep_from,
-                              classify=classify)
+    with CLOCK.measure("kernel"):  # the reference integrator is this engine's kernel
+        run = integrate_reference(params, initial, integrate,
+                                  keep_pieces_from=None if periods is None else keep_from, classify=classify)
     t_end = run.t_ref + integrate.record_periods * params.period
-    summary = classify_run(run, classify)
+    with CLOCK.measure("classification"):
+        summary = classify_run(run, classify)
     if classify.accelerate and summary["status"] == Status.CONVERGING.label:
         from wedgemc.orbits.accelerate import accelerate_converging
 

@@ -95,6 +95,9 @@ class ShardRecord:
     #: ``switching/part-NNNNN.parquet`` and its row count, when the study writes switching points.
     switching: str | None = None
     switching_events: int | None = None
+    #: Seconds of the shard's measured phases (``kernel``, ``classification``, ``io``;
+    #: :mod:`wedgemc.contract.timing`), where it was computed; ``None`` in older manifests.
+    phases: dict[str, float] | None = None
 
     def __post_init__(self) -> None:
         if not self.path:

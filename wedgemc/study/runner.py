@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from wedgemc.atlas.shards import shard_path, write_shard
+from wedgemc.contract.timing import CLOCK, SPLIT_KEYS
 from wedgemc.errors import ConfigError, WedgemcError
 from wedgemc.simulation.engines import DEFAULT_ENGINE, ENGINES, engine_class
 from wedgemc.study.config import StudyConfig, load_config
@@ -86,6 +87,14 @@ class StudySummary:
         the study is incomplete: the estimators need the whole design).
     report
         ``report/index.html``, or ``None`` without ``[report]``.
+    time_split
+        Where this run's wall time went, in seconds (:data:`wedgemc.contract.timing.SPLIT_KEYS`,
+        README, *Commands*, ``wedgemc study``): ``startup`` (imports, config and sample
+        validation, opening the folder, starting Taichi), ``compile`` (the kernel's first
+        launch on zero rows: compiling it, or loading it from Taichi's offline cache),
+        ``kernel`` (the launches, synchronised), ``classification``, ``io`` (shard, manifest,
+        atlas, basins and sensitivity files), ``report``, ``other`` (the rest: sampling,
+        packing, progress) and ``total``. Empty for an ``[adaptive]`` study.
     """
 
     name: str
@@ -106,6 +115,7 @@ class StudySummary:
     failed_shards: tuple[dict[str, Any], ...] = field(default=())
     sensitivity: Path | None = None
     report: Path | None = None
+    time_split: dict[str, float] = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -132,20 +142,39 @@ class StudySummary:
         return out
 
 
-def start_engine(engine: str, config: StudyConfig) -> None:
+#: Said before the first kernel launch of a process (stderr, not with ``quiet``).
+COMPILE_NOTICE = ("wedgemc: preparing the Taichi kernel: compiling it takes ~30-100 s on the first run in this "
+                  "environment; later runs load it from Taichi's offline cache in a few seconds ...")
+
+
+def start_engine(engine: str, config: StudyConfig, notify: Callable[[str], None] | None = None,
+                 compile_kernel: bool = False) -> float:
     """Start the engine's runtime for this process with the study's ``[execution]`` settings.
 
     Taichi is started once per process (``ti.init`` resets everything when repeated); doing
     it here, before the first shard, makes ``execution.cpu_threads`` apply. Later calls
-    are no-ops (another ``arch`` in the same process is an error of the engine).
+    are no-ops (another ``arch`` in the same process is an error of the engine). With
+    ``compile_kernel`` the engine also compiles what the study's shards launch
+    (:meth:`~wedgemc.simulation.engines.Engine.prepare`), after ``notify`` got
+    :data:`COMPILE_NOTICE`, and is told how long it took. Returns the seconds spent (the
+    ``compile`` entry of the time split).
     """
+    started = time.perf_counter()
     if engine != "taichi":
-        return
+        return 0.0
     try:
         from wedgemc.engine.runtime import ensure_taichi
     except ImportError:  # an engine without a separate runtime module starts itself
-        return
+        return 0.0
     ensure_taichi(config.execution.arch, config.execution.cpu_threads)
+    if compile_kernel:
+        if notify is not None:
+            notify(COMPILE_NOTICE)
+        engine_class(engine)(config.integrate, config.classify, arch=config.execution.arch).prepare(
+            record_events=switching_enabled(config))
+        if notify is not None:
+            notify(f"wedgemc: kernel ready after {time.perf_counter() - started:.1f} s")
+    return time.perf_counter() - started
 
 
 # --------------------------------------------------------------------------- one shard
@@ -161,6 +190,7 @@ def compute_shard(config: StudyConfig, folder: Path, shard: ShardRange, *, engin
     from wedgemc.study import switching
 
     started = time.perf_counter()
+    before = CLOCK.snapshot()
     if samples is None:
         samples = sample_instances(config, shard.start, shard.stop)
     events = None
@@ -178,17 +208,19 @@ def compute_shard(config: StudyConfig, folder: Path, shard: ShardRange, *, engin
         table = add_refinement_columns(table, config.integrate, config.classify, switching.initial_mode(config))
     identity = shard_identity(sha256, shard)
     extra: dict[str, Any] = {}
-    if events is not None:
-        # Before the instance shard: a finished instance shard implies its switching file.
-        switching.write_switching_shard(events, switching.switching_path(folder, shard.index),
-                                        {**identity, "truncated_instances": truncated})
-        extra = {"switching": f"{switching.SWITCHING_DIR}/{shard_path('.', shard.index).name}",
-                 "switching_events": len(events)}
-    path = shard_path(folder, shard.index)
-    write_shard(table, path, identity)
+    with CLOCK.measure("io"):
+        if events is not None:
+            # Before the instance shard: a finished instance shard implies its switching file.
+            switching.write_switching_shard(events, switching.switching_path(folder, shard.index),
+                                            {**identity, "truncated_instances": truncated})
+            extra = {"switching": f"{switching.SWITCHING_DIR}/{shard_path('.', shard.index).name}",
+                     "switching_events": len(events)}
+        path = shard_path(folder, shard.index)
+        write_shard(table, path, identity)
+    phases = {phase: round(seconds, 6) for phase, seconds in CLOCK.since(before).items()}
     return ShardRecord(index=shard.index, start=shard.start, stop=shard.stop, rows=len(table),
                        counts=status_counts(table["status"]), stuck_prone=int(table["stuck_prone"].sum()),
-                       seconds=round(time.perf_counter() - started, 6), **extra)
+                       seconds=round(time.perf_counter() - started, 6), phases=phases, **extra)
 
 
 # --------------------------------------------------------------------------- the study
@@ -230,6 +262,7 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
     StudyError
         A shard failed with ``execution.on_shard_error = "stop"``.
     """
+    entered = CLOCK.take_start_mark() or time.perf_counter()
     if not isinstance(config, StudyConfig):
         config = load_config(config)
     if config.adaptive is not None:  # its rounds are driven by wedgemc.study.adaptive (which calls compute_shard)
@@ -239,8 +272,9 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
     engine_class(engine).check_settings(config.integrate)  # a bad name or setting: ConfigError before writing
     folder = Path(output if output is not None else config.study.output).expanduser().resolve()
     total = validate_samples(config)
+    compile_seconds = 0.0
     if engine == "taichi" and config.execution.arch == "cuda" and config.execution.backend == "local":
-        start_engine(engine, config)  # no CUDA device: a ConfigError before anything is written
+        compile_seconds += start_engine(engine, config)  # no CUDA device: a ConfigError before anything is written
     manifest = open_study_folder(folder, config, engine=engine, total=total, resume=resume, force=force)
     if switching_enabled(config):
         reconcile_switching(manifest)
@@ -258,11 +292,20 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
     bar = make_progress(total, sum(r.rows for r in manifest.shards.values()), progress, quiet,
                         label=config.study.name)
 
+    computed: list[ShardRecord] = []
+    runner_io = [0.0]
+
+    def write_manifest() -> None:
+        io_started = time.perf_counter()
+        manifest.write()
+        runner_io[0] += time.perf_counter() - io_started
+
     def record(result: ShardRecord) -> None:
         manifest.add_shard(result)
+        computed.append(result)
         run["shards_computed"] += 1
         run["instances_computed"] += result.rows
-        manifest.write()
+        write_manifest()
 
     def fail(shard: ShardRange, error: BaseException) -> None:
         failure = ShardFailure(index=shard.index, start=shard.start, stop=shard.stop,
@@ -274,6 +317,7 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
         print(f"wedgemc: {failure.describe()}", file=sys.stderr)
 
     stop_on_error = config.execution.on_shard_error == "stop"
+    startup = time.perf_counter() - entered - compile_seconds
     try:
         with bar:
             if config.execution.backend == "dask":
@@ -284,7 +328,8 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
                                 stop_on_error=stop_on_error, runner=__name__)
             else:
                 if pending:
-                    start_engine(engine, config)
+                    notify = None if quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+                    compile_seconds += start_engine(engine, config, notify, compile_kernel=True)
                 _run_local(config, folder, pending, engine, manifest.config_sha256, bar, record, fail,
                            stop_on_error)
     except BaseException:
@@ -293,6 +338,7 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
         manifest.write()
         raise
     complete = len(manifest.shards) == manifest.n_shards
+    aggregation_started = time.perf_counter()
     _write_basins(config, folder, manifest)  # before the atlas, which reads it
     atlas = None
     if config.atlas is not None and manifest.shards:
@@ -302,18 +348,45 @@ def run_study(config: StudyConfig | str | Path, output: str | Path | None = None
         atlas = build_atlas(config, folder, paths)
         manifest.atlas = str(atlas.relative_to(folder))
     sensitivity = _write_sensitivity(config, folder, manifest, complete)
+    runner_io[0] += time.perf_counter() - aggregation_started
     manifest.state = "complete" if complete else ("failed" if failures else "incomplete")
     run["finished"] = manifest.finished = utc_now()
     if not complete:
         manifest.finished = None
+    run["time_split"] = time_split(startup, compile_seconds, computed, runner_io[0],
+                                   time.perf_counter() - entered)
     manifest.write()
     summary = _summary(manifest, config, kept, run, time.perf_counter() - started, atlas, failures)
-    summary = replace(summary, sensitivity=sensitivity)
+    summary = replace(summary, sensitivity=sensitivity, time_split=run["time_split"])
     # ``[report]`` is built by wedgemc.commands.study.run_study (the report is a layer above).
     if failures and stop_on_error:
         raise StudyError(failures[0].describe() + f"; {len(manifest.shards)} of {manifest.n_shards} shards are "
                          f"on disk in {folder} (fix the cause, then run again with --resume)", summary)
     return summary
+
+
+def time_split(startup: float, compile_seconds: float, shards: list[ShardRecord], runner_io: float,
+               total: float, report: float = 0.0) -> dict[str, float]:
+    """A run's time split (:data:`~wedgemc.contract.timing.SPLIT_KEYS`) from its measured parts.
+
+    ``kernel``, ``classification`` and shard ``io`` are the sums of the shards computed in
+    this run (measured where they ran: with the Dask backend, summed over workers that ran
+    at the same time, so they may exceed the wall time, and each worker's compilation lands
+    in its first shard's ``kernel``); ``other`` is what the named phases leave of ``total``.
+    """
+    phases = {phase: sum((r.phases or {}).get(phase, 0.0) for r in shards) for phase in ("kernel", "classification", "io")}
+    split = {"startup": startup, "compile": compile_seconds, "kernel": phases["kernel"],
+             "classification": phases["classification"], "io": phases["io"] + runner_io, "report": report,
+             "total": total}
+    split["other"] = max(0.0, total - sum(v for k, v in split.items() if k != "total"))
+    return {key: round(max(0.0, split[key]), 3) for key in SPLIT_KEYS}
+
+
+def format_time_split(split: dict[str, float]) -> str:
+    """One line: ``total 17.6 s = start-up 1.2 + compile 2.1 + kernel 11.0 + ...``."""
+    names = {"startup": "start-up", "io": "I/O"}
+    parts = " + ".join(f"{names.get(key, key)} {split[key]:.1f}" for key in SPLIT_KEYS if key != "total")
+    return f"total {split['total']:.1f} s = {parts}"
 
 
 def _write_basins(config: StudyConfig, folder: Path, manifest: Manifest) -> None:
@@ -375,6 +448,8 @@ def format_summary(summary: StudySummary) -> str:
         lines.append(f"stuck-prone    {summary.stuck_prone} ({100 * summary.stuck_prone_share:.1f}%)")
     lines.append(f"runtime        {summary.seconds:.1f} s   ({summary.instances_per_second:,.1f} instances/s "
                  f"over {summary.computed_instances} computed)")
+    if summary.time_split:
+        lines.append(f"time           {format_time_split(summary.time_split)}")
     lines.append(f"output         {summary.output}")
     if summary.atlas is not None:
         lines.append(f"atlas          {summary.atlas}")
@@ -390,5 +465,5 @@ def format_summary(summary: StudySummary) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["ENGINES", "StudyError", "StudySummary", "compute_shard", "format_summary",
-           "run_study", "start_engine"]
+__all__ = ["COMPILE_NOTICE", "ENGINES", "StudyError", "StudySummary", "compute_shard", "format_summary",
+           "format_time_split", "run_study", "start_engine", "time_split"]

@@ -1,0 +1,95 @@
+"""Where a study's time goes: the time split of the summary and of ``manifest.json``, and the
+compile notice before the first kernel launch (silent with ``--quiet``)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.support.study_kit import ENGINE, make_config, study_data, write_config
+from wedgemc.commands.study import _add_report_time
+from wedgemc.contract.timing import MEASURED_PHASES, SPLIT_KEYS, PhaseClock
+from wedgemc.study.manifest import MANIFEST_NAME
+from wedgemc.study.runner import format_summary, run_study
+
+ROOT = Path(__file__).resolve().parents[2]
+SLACK = 0.01  # the rounding of every entry to 1 ms
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("split") / "out"
+    return folder, run_study(make_config(), output=folder, engine=ENGINE, quiet=True)
+
+
+def check_split(split: dict) -> None:
+    assert list(split) == list(SPLIT_KEYS)
+    assert all(isinstance(v, float) and v >= 0.0 for v in split.values()), split
+    parts = sum(v for k, v in split.items() if k != "total")
+    assert parts <= split["total"] + SLACK, split
+    assert split["kernel"] > 0 and split["io"] > 0 and split["total"] > 0
+
+
+def test_the_manifest_and_the_summary_hold_the_split(study):
+    folder, summary = study
+    manifest = json.loads((folder / MANIFEST_NAME).read_text())
+    split = manifest["runs"][-1]["time_split"]
+    check_split(split)
+    assert split == summary.time_split and summary.to_dict()["time_split"] == split
+    assert split["report"] == 0.0  # no [report]
+    # The named phases of the shards are what the split sums.
+    shards = manifest["shards"]
+    assert all(set(s["phases"]) == set(MEASURED_PHASES) for s in shards)
+    assert split["kernel"] == pytest.approx(sum(s["phases"]["kernel"] for s in shards), abs=SLACK)
+    assert split["total"] >= summary.seconds - SLACK  # the study's runtime is part of the total
+    line = next(line for line in format_summary(summary).splitlines() if line.startswith("time "))
+    assert f"total {split['total']:.1f} s = start-up {split['startup']:.1f} + compile" in line
+    for name in ("kernel", "classification", "I/O", "report", "other"):
+        assert f" {name} " in line
+
+
+def test_the_report_time_is_added_to_the_summary_and_the_manifest(study):
+    folder, summary = study
+    with_report = _add_report_time(summary, 1.25)
+    check_split(with_report.time_split)
+    assert with_report.time_split["report"] == pytest.approx(summary.time_split["report"] + 1.25)
+    assert with_report.time_split["total"] == pytest.approx(summary.time_split["total"] + 1.25)
+    assert json.loads((folder / MANIFEST_NAME).read_text())["runs"][-1]["time_split"] == with_report.time_split
+
+
+def test_a_nested_measure_counts_once_for_the_outer_phase():
+    clock = PhaseClock()
+    before = clock.snapshot()
+    with clock.measure("classification"):
+        with clock.measure("kernel"):
+            time.sleep(0.02)
+    spent = clock.since(before)
+    assert spent["kernel"] == 0.0 and spent["classification"] >= 0.02
+    with pytest.raises(ValueError, match="compile"):
+        with clock.measure("compile"):
+            pass
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_the_cli_says_it_compiles_unless_quiet(tmp_path, quiet):
+    config = write_config(tmp_path / "small.toml", study_data(study={"instances": 6}))
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    command = [sys.executable, "-m", "wedgemc.cli", "study", str(config), "--output", str(tmp_path / "out"),
+               "--engine", "taichi", *(["--quiet"] if quiet else [])]
+    done = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    notice = "preparing the Taichi kernel: compiling it takes ~30-100 s on the first run"
+    if quiet:
+        assert notice not in done.stderr and "kernel ready" not in done.stderr
+    else:
+        assert done.stderr.index(notice) < done.stderr.index("kernel ready after")
+    assert "time           total" in done.stdout
+    split = json.loads((tmp_path / "out" / MANIFEST_NAME).read_text())["runs"][-1]["time_split"]
+    check_split(split)
+    assert split["compile"] > 0  # this process launched the kernel first
