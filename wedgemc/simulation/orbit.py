@@ -18,7 +18,8 @@ import numpy as np
 import pandas as pd
 
 from wedgemc.classify import classify_instance
-from wedgemc.classify.verdict import settling_columns
+from wedgemc.classify.verdict import grid_capped_columns, settling_columns
+from wedgemc.contract.timing import CLOCK
 from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState, static_equilibrium
 from wedgemc.model.params import Parameters
@@ -113,10 +114,12 @@ def simulate_reference(params: Parameters, initial: InitialState, periods: int |
     """:func:`simulate` on the pure-Python reference integrator."""
     # The window of an auto transient starts where the settling rule says: keep its pieces.
     keep_from = initial.t0 + (0 if integrate.auto_transient else integrate.transient_periods) * params.period
-    run = integrate_reference(params, initial, integrate, keep_pieces_from=None if periods is None else keep_from,
-                              classify=classify)
+    with CLOCK.measure("kernel"):  # the reference integrator is this engine's kernel
+        run = integrate_reference(params, initial, integrate,
+                                  keep_pieces_from=None if periods is None else keep_from, classify=classify)
     t_end = run.t_ref + integrate.record_periods * params.period
-    summary = classify_run(run, classify)
+    with CLOCK.measure("classification"):
+        summary = classify_run(run, classify)
     if classify.accelerate and summary["status"] == Status.CONVERGING.label:
         from wedgemc.orbits.accelerate import accelerate_converging
 
@@ -149,6 +152,8 @@ def classify_run(run: ReferenceRun, classify: ClassifySettings) -> dict[str, Any
     With the settling columns of :func:`wedgemc.classify.verdict.settling_columns`
     (``transient_used``, ``contraction``, ``status_reason``; ``converging`` where it applies).
     """
+    if run.grid_capped:
+        return grid_capped_columns(run.steps_per_period, run.settings.max_steps_per_period, run.params.self_locking)
     summary = classify_instance(
         run.strobe_mode, run.strobe_state, run.window_mapping_labels, run.window_mapping_periods,
         run.stuck_time, run.stick_time, run.impacts, run.friction_work_up, run.friction_work_down,
