@@ -2,13 +2,14 @@
 
 - The settling verdict decoded on the host equals the reference tracker's ``outcome`` on
   the same tracker state (contraction, best period, periods needed).
-- The instance table does not depend on the batch size or on the periods per launch
-  (rows are compacted between launches).
+- The instance table does not depend on the batch size, on the periods per launch
+  (rows are compacted between launches) or on the CPU thread count (child processes).
 - Kernel and reference agree on ``transient_used`` and on status and structure of the
   settled rows. Both see the same rule on states equal to round-off (~1e-15); the x1 range
   of the scale is sampled by propagators in the kernel and by the closed form in the
   reference, so a disagreement is admissible only where a mismatch lies within round-off
   of the tolerance (a knife edge, then a period apart) - none occurs in this sample.
+- ``[classify] accelerate`` through ``integrate_ensemble`` turns converging rows periodic.
 """
 
 import math
@@ -118,3 +119,64 @@ def test_taichi_converging_row_is_accelerated_like_the_reference():
     fast = simulate(OMEGA6, initial, integrate=integrate, classify={"accelerate": True}, engine="taichi").summary
     assert fast["status"] == "periodic"
     assert fast["status_reason"].startswith("periodic by Newton refinement after 150 periods")
+
+
+THREADS_SCRIPT = """
+import sys
+import pandas as pd
+from tests.support.crosscheck import random_instances
+from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
+from wedgemc.simulation.engines import RESULT_COLUMNS, TaichiEnsembleEngine
+from wedgemc.simulation.ensemble import prepare_table
+
+instances = prepare_table(random_instances(24, seed=21).drop(columns=["set"]))
+integrate = IntegrateSettings(transient_periods="auto", max_periods=300, record_periods=16)
+results, _, _ = TaichiEnsembleEngine(integrate, ClassifySettings(max_period=8)).run(instances)
+pd.DataFrame(results)[list(RESULT_COLUMNS)].to_pickle(sys.argv[1])
+"""
+
+
+def test_result_does_not_depend_on_the_thread_count(kernel_table, tmp_path):
+    """Taichi fixes its CPU thread count at ``ti.init``: one child process per count."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    tables = {}
+    for threads in (1, 2):
+        out = tmp_path / f"threads{threads}.pkl"
+        env = {**os.environ, "WEDGEMC_CPU_THREADS": str(threads), "PYTHONPATH": str(root)}
+        done = subprocess.run([sys.executable, "-c", THREADS_SCRIPT, str(out)], cwd=root, env=env,
+                              capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+        tables[threads] = pd.read_pickle(out)
+    assert kernel_table["transient_used"].nunique() > 3
+    for threads in (1, 2):  # every column bit for bit (NaN where NaN), against this process's threads too
+        pd.testing.assert_frame_equal(tables[threads], kernel_table[list(RESULT_COLUMNS)], check_exact=True)
+
+
+def test_ensemble_accelerates_converging_rows_and_leaves_the_others():
+    """``[classify] accelerate`` through integrate_ensemble: the slow P5 orbit at Omega = 6
+    (largest multiplier ~0.956) ends ``converging`` at a 150-period cap without it and
+    ``periodic`` by Newton refinement with it; a row that settles is not touched."""
+    from tests.reference.test_auto_transient import OMEGA6, random_free_states
+    from wedgemc.simulation.ensemble import integrate_ensemble
+
+    states = random_free_states(2, seed=11)
+    rows = [{**OMEGA6.as_dict(), "t0": s.t0, "x1_0": s.x1, "y1_0": s.y1, "x2_0": s.x2, "y2_0": s.y2} for s in states]
+    rows.append({**rows[0], "Omega": 1.0, "mu": 0.6})  # stuck-prone: settles within a few tens of periods
+    table = pd.DataFrame(rows)
+    integrate = {"transient_periods": "auto", "max_periods": 150}
+    slow = integrate_ensemble(table, integrate, {"accelerate": False})
+    fast = integrate_ensemble(table, integrate, {"accelerate": True})
+    assert list(slow["status"][:2]) == ["converging", "converging"]
+    assert (slow["transient_used"][:2] == 150).all()
+    assert slow["status"][2] == "periodic" and slow["status_reason"][2].startswith("settled on period")
+    assert list(fast["status"]) == ["periodic"] * 3
+    for k in range(2):
+        assert fast["status_reason"][k].startswith("periodic by Newton refinement after 150 periods")
+        assert fast["structure_family"][k] == "P_{5}"
+        assert fast["transient_used"][k] == 150
+    pd.testing.assert_series_equal(fast.iloc[2], slow.iloc[2], check_names=False)
