@@ -7,7 +7,10 @@ Three measurements, each printed with its command-line sizes:
 - ``random``: random generic instances (theta U(0.1, 1.5), mu U(0, 0.7), e U(0.05, 0.95),
   Omega U(0.3, 25), random free states): the default classification against a fixed
   3000-period transient (share of rows with equal status and family), and the kernel time
-  of each (``TaichiEngine.run_batch`` only; the first call compiles and is not timed);
+  of each (``TaichiEngine.run_batch`` only; the first call compiles and is not timed; the
+  CPU-time ratio beside it is less sensitive to other processes); where the auto run's
+  periods go (rows and periods per status, chunk launches); and the rows where the two
+  differ against a fixed 6000-period transient, to tell which of the two was short;
 - ``quickstart``: the first ``n`` instances of ``studies/quickstart.toml``: equal
   ``stuck_prone`` verdicts against a fixed 200-period transient, and both kernel times.
 
@@ -57,12 +60,15 @@ def generic_table(n: int, seed: int, *, omega: float | None) -> pd.DataFrame:
     return prepare_table(pd.DataFrame(cols))
 
 
-def timed_run(prepared: pd.DataFrame, integrate: IntegrateSettings, classify: ClassifySettings) -> tuple[pd.DataFrame, float]:
-    """Instance columns of a run and the seconds spent in the kernel launches (``run_batch``)."""
+def timed_run(prepared: pd.DataFrame, integrate: IntegrateSettings, classify: ClassifySettings,
+              launches: list[int] | None = None) -> tuple[pd.DataFrame, float]:
+    """Instance columns of a run and the seconds spent in the kernel launches (``run_batch``);
+    ``launches`` (if given) receives the rows of every chunk launch of an ``"auto"`` run."""
+    from wedgemc.engine import kernels
     from wedgemc.engine.ensemble import TaichiEngine
 
     spent = [0.0]
-    original = TaichiEngine.run_batch
+    original, chunk = TaichiEngine.run_batch, kernels.integrate_chunk
 
     def timed(self, *args, **kwargs):
         start = time.perf_counter()
@@ -71,11 +77,17 @@ def timed_run(prepared: pd.DataFrame, integrate: IntegrateSettings, classify: Cl
         finally:
             spent[0] += time.perf_counter() - start
 
+    def counted(rows, *args):
+        launches.append(int(rows))
+        return chunk(rows, *args)
+
     TaichiEngine.run_batch = timed
+    if launches is not None:
+        kernels.integrate_chunk = counted
     try:
         results, _, _ = TaichiEnsembleEngine(integrate, classify).run(prepared)
     finally:
-        TaichiEngine.run_batch = original
+        TaichiEngine.run_batch, kernels.integrate_chunk = original, chunk
     return pd.DataFrame(results), spent[0]
 
 
@@ -98,16 +110,53 @@ def omega8(n: int, seed: int) -> dict[str, Any]:
             "transient_used_median": float(table["transient_used"].median())}
 
 
-def random_generic(n: int, seed: int) -> dict[str, Any]:
+def same_verdict(a: pd.DataFrame, b: pd.DataFrame) -> np.ndarray:
+    """Rows whose status and structure family agree."""
+    return ((a["status"].to_numpy() == b["status"].to_numpy())
+            & (a["structure_family"].to_numpy() == b["structure_family"].to_numpy()))
+
+
+def where_time_goes(table: pd.DataFrame, launches: list[int], record_periods: int) -> dict[str, Any]:
+    """Per status: rows, forcing periods integrated (transient + window), median transient; the launches."""
+    periods = table["transient_used"].to_numpy(float) + record_periods
+    by_status = {}
+    for status, rows in table.groupby("status").groups.items():
+        used = periods[table.index.get_indexer(rows)]
+        by_status[str(status)] = {"rows": int(len(rows)), "periods": int(used.sum()),
+                                  "median_transient": float(np.median(used) - record_periods)}
+    return {"by_status": by_status, "periods": int(periods.sum()), "chunk_launches": len(launches),
+            "rows_launched": int(sum(launches))}
+
+
+def random_generic(n: int, seed: int, longer: int = 6000) -> dict[str, Any]:
+    """The random mix against a fixed 3000-period transient; the rows where they differ also
+    against a fixed ``longer``-period one (which of the two was short)."""
     prepared = generic_table(n, seed, omega=None)
-    auto, auto_s = timed_run(prepared, IntegrateSettings(), ClassifySettings())
+    launches: list[int] = []
+    cpu = time.process_time()
+    auto, auto_s = timed_run(prepared, IntegrateSettings(), ClassifySettings(), launches)
+    auto_cpu, cpu = time.process_time() - cpu, time.process_time()
     fixed, fixed_s = timed_run(prepared, IntegrateSettings(transient_periods=3000), ClassifySettings())
-    same = (auto["status"] == fixed["status"]) & (auto["structure_family"] == fixed["structure_family"])
-    return {"instances": n, "equal_status_and_family": share(same.to_numpy()),
-            "auto_settled": settled_share(auto), "auto_kernel_s": auto_s, "fixed3000_kernel_s": fixed_s,
-            "time_ratio": auto_s / fixed_s, "auto_status": auto["status"].value_counts().to_dict(),
-            "fixed3000_status": fixed["status"].value_counts().to_dict(),
-            "transient_used_median": float(auto["transient_used"].median())}
+    fixed_cpu = time.process_time() - cpu
+    same = same_verdict(auto, fixed)
+    differ = np.flatnonzero(~same)
+    out = {"instances": n, "equal_status_and_family": share(same),
+           "auto_settled": settled_share(auto), "auto_kernel_s": auto_s, "fixed3000_kernel_s": fixed_s,
+           "time_ratio": auto_s / fixed_s, "cpu_ratio": auto_cpu / fixed_cpu,
+           "auto_status": auto["status"].value_counts().to_dict(),
+           "fixed3000_status": fixed["status"].value_counts().to_dict(),
+           "transient_used_median": float(auto["transient_used"].median()),
+           "auto_time": where_time_goes(auto, launches, IntegrateSettings().record_periods),
+           "fixed_periods": int(n * (3000 + IntegrateSettings().record_periods))}
+    if longer and len(differ):
+        rows = prepared.iloc[differ].reset_index(drop=True)
+        long_run, long_s = timed_run(rows, IntegrateSettings(transient_periods=longer), ClassifySettings())
+        auto_rows, fixed_rows = auto.iloc[differ].reset_index(drop=True), fixed.iloc[differ].reset_index(drop=True)
+        out[f"disagreements_vs_fixed{longer}"] = {
+            "rows": int(len(differ)), "auto_equal": int(same_verdict(auto_rows, long_run).sum()),
+            "fixed3000_equal": int(same_verdict(fixed_rows, long_run).sum()), "kernel_s": long_s,
+            f"fixed{longer}_status": long_run["status"].value_counts().to_dict()}
+    return out
 
 
 def quickstart(n: int, config_path: str) -> dict[str, Any]:
