@@ -111,6 +111,15 @@ def build_parser() -> argparse.ArgumentParser:
                        help="transient and record periods per instance (default 50,16)")
     bench.add_argument("--million", type=int, default=None, metavar="N",
                        help="instances of the batched workload-(a) run (default 1000000; 0 skips it)")
+    bench.add_argument("--detection", choices=("grid", "certified"), default="grid",
+                       help="[integrate] detection of every run (default grid)")
+    bench.add_argument("--extreme", type=int, default=None, metavar="N",
+                       help="extreme-range instances x 28 periods (default 20000, 100 with --quick; 0 skips)")
+    bench.add_argument("--settling", default=None, metavar="A,B,C",
+                       help="instances of the settling targets: Omega = 8, random mix, quickstart "
+                            "(default 500,1000,4096; 100,200,512 with --quick; 0 skips one)")
+    bench.add_argument("--no-study", action="store_true",
+                       help="skip timing the quick start study (two child-process runs)")
 
     report = commands.add_parser("report", help="(re)build the figures and report/index.html of a study folder")
     report.add_argument("output_dir", type=Path, metavar="OUTPUT_DIR", help="a study folder (with manifest.json)")

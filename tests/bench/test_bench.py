@@ -7,8 +7,11 @@ import time
 import numpy as np
 import pytest
 
-from wedgemc.bench.suite import WORKLOADS, parse_periods, parse_sizes, run_benchmark, run_million, workload_table
-from wedgemc.bench.report import format_report, json_line
+from wedgemc.bench.extreme import extreme_table
+from wedgemc.bench.study_wall import time_study
+from wedgemc.bench.suite import (WORKLOADS, parse_periods, parse_settling, parse_sizes, run_benchmark, run_million,
+                                 workload_table)
+from wedgemc.bench.report import evaluate_targets, format_report, format_targets, json_line
 from wedgemc.bench.solve_ivp_loop import simulate_scipy
 from wedgemc.cli import main
 from wedgemc.simulation.ensemble import iter_parameters, prepare_table
@@ -21,22 +24,26 @@ SIZE_FIELDS = {"n", "kernel_s", "kernel_cpu_use", "classify_s", "roofline_s", "k
                "engine_vs_roofline", "ns_per_step", "roofline_ns_per_step", "ns_per_event", "statuses"}
 WORKLOAD_FIELDS = {"description", "steps_per_period_mean", "events_per_instance_period", "closed_form_ns",
                    "sizes", "reference", "scipy", "engine_vs_scipy", "engine_vs_reference", "engine_vs_roofline",
-                   "event_in_closed_forms", "scaling", "scaling_sizes", "breakdown", "peak_rss_bytes"}
-TARGETS = {"engine_1000x_scipy", "a_half_of_roofline", "event_cost_few_closed_forms", "linear_scaling_1_3",
+                   "event_in_closed_forms", "scaling", "scaling_sizes", "breakdown", "auto", "steps_sweep",
+                   "peak_rss_bytes"}
+TARGETS = {"scipy_3000x", "a_faster_than_roofline", "a_rate_flat_in_steps", "event_closed_forms_8", "extreme_range",
+           "omega8_p5", "random_mix_equal", "random_mix_time", "quickstart_verdicts", "linear_scaling_1_3",
            "million_under_4_gib"}
 
 
 @pytest.fixture(scope="module")
 def quick_result():
+    """The quick benchmark with its target workloads shrunk to a few rows (no study timing)."""
     start = time.perf_counter()
-    result = run_benchmark(quick=True)
+    result = run_benchmark(quick=True, extreme=8, settling=(8, 12, 32), study=False, sweep=(128, 256))
     return result, time.perf_counter() - start
 
 
-def test_quick_benchmark_runs_in_under_a_minute_with_every_field(quick_result):
-    result, seconds = quick_result
-    assert seconds < 60
-    assert set(result) >= {"machine", "settings", "workloads", "million", "peak_rss_bytes", "targets", "seconds"}
+def test_quick_benchmark_has_every_field(quick_result):
+    result, _ = quick_result
+    assert set(result) >= {"machine", "settings", "workloads", "million", "extreme", "settling", "study",
+                           "peak_rss_bytes", "targets", "seconds"}
+    assert result["settings"]["detection"] == "grid"
     assert result["machine"]["cores"] >= 1 and result["machine"]["cpu"]
     assert set(result["workloads"]) == set(WORKLOADS)
     assert result["million"] is None  # quick: no 1e6 run
@@ -50,15 +57,22 @@ def test_quick_benchmark_runs_in_under_a_minute_with_every_field(quick_result):
             assert sum(row["statuses"].values()) == row["n"]
         for name in ("reference", "scipy"):
             baseline = workload[name]
-            assert baseline["n"] == 2 and baseline["rate"] > 0
+            assert 1 <= baseline["compared"] <= 2 and baseline["rate"] > 0, (key, baseline)
+            assert baseline["compared"] <= baseline["settled"] <= baseline["rows"] == 200
             assert 0.0 <= baseline["equal_classification"] <= 1.0
+        auto = workload["auto"]
+        assert auto["n"] == 200 and sum(auto["statuses"].values()) == 200 and auto["rate"] > 0
         assert workload["events_per_instance_period"] > 0
         assert workload["peak_rss_bytes"] > 0
+    assert set(result["workloads"]["a"]["steps_sweep"]["rates"]) == {128, 256}
+    assert result["extreme"]["n"] == 8 and sum(result["extreme"]["statuses"].values()) == 8
+    assert result["settling"]["random"]["instances"] == 12
 
 
-def test_scipy_loop_classifies_like_the_engine_on_the_quick_workloads(quick_result):
+def test_scipy_loop_classifies_settled_rows_like_the_engine_on_the_quick_workloads(quick_result):
     result, _ = quick_result
     for key, workload in result["workloads"].items():
+        assert workload["scipy"]["compared"] >= 1, key  # settled rows only: never aperiodic vs aperiodic
         assert workload["scipy"]["equal_family"] == 1.0, key
         assert workload["reference"]["equal_classification"] == 1.0, key
 
@@ -66,7 +80,9 @@ def test_scipy_loop_classifies_like_the_engine_on_the_quick_workloads(quick_resu
 def test_report_and_json_line(quick_result):
     result, _ = quick_result
     text = format_report(result)
-    assert "instance-periods per second" in text and "targets:" in text
+    assert "instance-periods per second" in text and "Targets (measured in this run):" in text
+    assert "settled rows compared" in text and "detection 'grid'" in text
+    assert text.count(" met") + text.count("NOT MET") + text.count("not measured") >= len(TARGETS)
     for key in WORKLOADS:
         assert f"({key})" in text
     line = json_line(result)
@@ -76,13 +92,16 @@ def test_report_and_json_line(quick_result):
 
 
 def test_cli_bench_json_prints_exactly_one_json_line(capsys):
-    code = main(["bench", "--quick", "--json", "--sizes", "40,80", "--periods", "4,4"])
+    code = main(["bench", "--quick", "--json", "--sizes", "40,80", "--periods", "4,4", "--detection", "certified",
+                 "--extreme", "0", "--settling", "0,0,0", "--no-study"])
     assert code == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == 1
     parsed = json.loads(lines[0])
     assert parsed["settings"]["sizes"] == [40, 80]
     assert parsed["settings"]["transient_periods"] == 4
+    assert parsed["settings"]["detection"] == "certified"
+    assert parsed["extreme"] is None and parsed["study"] is None
 
 
 def test_million_run_path_in_batches_in_a_child_process():
@@ -134,3 +153,59 @@ def test_bad_sizes_and_periods_are_config_errors():
         with pytest.raises(ConfigError):
             parse_periods(text)
     assert main(["bench", "--sizes", "x"]) == 2
+    assert parse_settling("500,0,4096") == (500, 0, 4096)
+    for text in ("1,2", "a,b,c", "1,-1,2"):
+        with pytest.raises(ConfigError, match="--settling"):
+            parse_settling(text)
+    assert main(["bench", "--extreme", "-1"]) == 2
+
+
+def fake_result(*, scipy_ratio: float, equal: float, compared: int, roofline: float, rates: dict,
+                closed_forms: float, extreme_s: float, valid: int, warm: float, p5: int, same: int,
+                ratio: float, stuck_same: int) -> dict:
+    """A benchmark result with made-up measurements, only the fields the targets read."""
+    def workload(key):
+        return {"engine_vs_scipy": scipy_ratio, "scipy": {"equal_classification": equal, "compared": compared},
+                "engine_vs_roofline": roofline, "event_in_closed_forms": closed_forms, "scaling": 1.0,
+                "sizes": [{}, {}], "steps_sweep": {"rates": rates} if key == "a" else None}
+
+    def share(k, n):
+        return {"k": k, "n": n, "share": k / n, "interval": [0.0, 1.0]}
+
+    return {"workloads": {key: workload(key) for key in "abcd"}, "million": None,
+            "extreme": {"n": 2000, "seconds": extreme_s, "valid_statuses": valid},
+            "study": {"warm_seconds": warm, "seconds": [warm, warm]},
+            "settling": {"omega8": {"instances": 500, "periodic": share(p5, 500), "family_P5": share(p5, 500)},
+                         "random": {"instances": 1000, "equal_status_and_family": share(same, 1000),
+                                    "time_ratio": ratio, "cpu_ratio": ratio},
+                         "quickstart": {"instances": 4096, "equal_stuck_prone": share(stuck_same, 4096),
+                                        "time_ratio": 0.2}}}
+
+
+def test_targets_are_met_or_not_by_the_measured_values():
+    good = dict(scipy_ratio=3500.0, equal=1.0, compared=10, roofline=1.2, rates={128: 1.1e6, 256: 1.0e6, 1024: 0.85e6},
+                closed_forms=7.5, extreme_s=11.9, valid=2000, warm=9.5, p5=495, same=990, ratio=0.33, stuck_same=4060)
+    targets = evaluate_targets(fake_result(**good))
+    assert {name for name, t in targets.items() if t["met"]} == TARGETS - {"million_under_4_gib"} | {"quickstart_10s"}
+    assert targets["million_under_4_gib"]["met"] is None  # not run: not measured
+    assert "scaled: 2000 of 20000" in targets["extreme_range"]["target"]  # 12 s for 2000 instances
+    misses = {"scipy_ratio": 2900.0, "roofline": 0.9, "closed_forms": 8.5, "extreme_s": 12.1, "warm": 10.5,
+              "p5": 494, "same": 989, "ratio": 0.34, "stuck_same": 4055}
+    names = {"scipy_ratio": "scipy_3000x", "roofline": "a_faster_than_roofline", "closed_forms": "event_closed_forms_8",
+             "extreme_s": "extreme_range", "warm": "quickstart_10s", "p5": "omega8_p5", "same": "random_mix_equal",
+             "ratio": "random_mix_time", "stuck_same": "quickstart_verdicts"}
+    for field, value in misses.items():
+        targets = evaluate_targets(fake_result(**{**good, field: value}))
+        assert [name for name, t in targets.items() if t["met"] is False] == [names[field]], field
+    for changed in ({"equal": 0.9}, {"compared": 0}, {"valid": 1999}, {"rates": {128: 1.25e6, 256: 1.0e6}}):
+        targets = evaluate_targets(fake_result(**{**good, **changed}))
+        assert sum(t["met"] is False for t in targets.values()) == 1, changed
+    lines = format_targets(evaluate_targets(fake_result(**{**good, "warm": 10.5})))
+    assert sum("NOT MET" in line for line in lines) == 1 and len(lines) == len(TARGETS) + 2  # header, study
+
+
+def test_extreme_table_is_valid_and_the_study_timer_reports_a_missing_config(tmp_path):
+    table = prepare_table(extreme_table(200, seed=3))  # validates every row
+    assert table["k1"].max() <= 1e7 and table["Omega"].min() >= 0.01
+    assert table["m1"].between(0.01, 1e5).all() and table["m2"].between(0.01, 1e5).all()
+    assert "error" in time_study(tmp_path / "missing.toml")

@@ -9,31 +9,123 @@ from typing import Any
 import numpy as np
 
 GIB = 1024 ** 3
-#: "A few closed-form evaluations" per event, as a number for the pass/fail line.
-FEW_CLOSED_FORMS = 5.0
+#: Target thresholds (README, *Performance*).
+SCIPY_RATIO = 3000.0
+CLOSED_FORMS_PER_EVENT = 8.0
+STEPS_RATE_SPREAD = 0.2
+EXTREME_SECONDS, EXTREME_INSTANCES = 120.0, 20000
+QUICKSTART_SECONDS = 10.0
+SETTLED_SHARE = 0.99
+TIME_SHARE = 1.0 / 3.0
+FULL_SETTLING = {"omega8": 500, "random": 1000, "quickstart": 4096}
+
+
+def _target(issue: str, text: str, value: str, met: bool | None, **raw: Any) -> dict[str, Any]:
+    return {"issue": issue, "target": text, "value": value, "met": met, **raw}
+
+
+def _share(figure: dict[str, Any]) -> str:
+    low, high = figure["interval"]
+    return f"{figure['k']}/{figure['n']} ({figure['share']:.1%}, 95 % [{low:.1%}, {high:.1%}])"
+
+
+def _scaled(n: int, full: int) -> str:
+    return "" if n == full else f" [scaled: {n} of {full} instances]"
+
+
+def engine_targets(result: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The targets of the engine's speed (certified detection, bounded work), from measured values."""
+    loads, out = result["workloads"], {}
+    issue = "certified detection"
+    if loads:
+        rows = {k: (w["engine_vs_scipy"], w["scipy"]["equal_classification"], w["scipy"]["compared"])
+                for k, w in loads.items()}
+        met = all(c > 0 and r >= SCIPY_RATIO and e == 1.0 for r, e, c in rows.values())
+        value = "; ".join(f"({k}) {r:,.0f}x, {e:.0%} equal of {c} settled" if c else f"({k}) no settled row compared"
+                          for k, (r, e, c) in rows.items())
+        out["scipy_3000x"] = _target(issue, f"every workload >= {SCIPY_RATIO:,.0f}x the scipy loop at equal "
+                                            "classification of settled rows", value, met)
+    if "a" in loads:
+        ratio = loads["a"]["engine_vs_roofline"]
+        out["a_faster_than_roofline"] = _target(issue, "(a) kernel faster than the fixed-grid roofline kernel",
+                                                f"roofline time / kernel time = {ratio:.2f}", bool(ratio > 1.0))
+        sweep = (loads["a"].get("steps_sweep") or {}).get("rates") or {}
+        if sweep:
+            base = sweep.get(256, sweep.get("256")) or float(np.mean(list(sweep.values())))
+            spread = {int(k): v / base - 1.0 for k, v in sweep.items()}
+            out["a_rate_flat_in_steps"] = _target(
+                issue, f"(a) rate at steps_per_period {', '.join(map(str, spread))} within "
+                       f"+-{STEPS_RATE_SPREAD:.0%} of the rate at 256",
+                ", ".join(f"{k}: {v:+.0%}" for k, v in spread.items()),
+                all(abs(v) <= STEPS_RATE_SPREAD for v in spread.values()))
+    eventful = {k: w["event_in_closed_forms"] for k, w in loads.items() if k in ("b", "c", "d")}
+    if eventful:
+        out["event_closed_forms_8"] = _target(
+            issue, f"<= {CLOSED_FORMS_PER_EVENT:g} closed-form evaluations per event in (b), (c), (d)",
+            ", ".join(f"({k}) {v:.1f}" for k, v in eventful.items()),
+            all(v <= CLOSED_FORMS_PER_EVENT for v in eventful.values()))
+    extreme = result.get("extreme")
+    if extreme:
+        limit = EXTREME_SECONDS * extreme["n"] / EXTREME_INSTANCES
+        out["extreme_range"] = _target(
+            issue, f"extreme-range set x 28 periods in <= {limit:.3g} s, every row a valid status"
+                   + _scaled(extreme["n"], EXTREME_INSTANCES),
+            f"{extreme['seconds']:.1f} s, {extreme['valid_statuses']}/{extreme['n']} valid",
+            bool(extreme["seconds"] <= limit and extreme["valid_statuses"] == extreme["n"]))
+    study = result.get("study")
+    if study:
+        warm = study.get("warm_seconds")
+        out["quickstart_10s"] = _target(issue, f"quick start study <= {QUICKSTART_SECONDS:g} s wall, warm kernel cache",
+                                        study.get("error") or f"{warm:.1f} s",
+                                        None if warm is None else bool(warm <= QUICKSTART_SECONDS))
+    return out
+
+
+def settling_targets(result: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The targets of the auto transient, from :mod:`wedgemc.bench.settling`'s measurements."""
+    settling, out = result.get("settling") or {}, {}
+    issue = "every instance settled"
+    if "omega8" in settling:
+        o8 = settling["omega8"]
+        out["omega8_p5"] = _target(issue, ">= 99 % periodic P_{5}, generic set at Omega = 8, random free states"
+                                   + _scaled(o8["instances"], FULL_SETTLING["omega8"]),
+                                   "P_{5}: " + _share(o8["family_P5"]),
+                                   bool(min(o8["periodic"]["share"], o8["family_P5"]["share"]) >= SETTLED_SHARE))
+    if "random" in settling:
+        mix = settling["random"]
+        out["random_mix_equal"] = _target(issue, ">= 99 % of the random mix equal (status, family) to a fixed "
+                                          "3000-period transient" + _scaled(mix["instances"], FULL_SETTLING["random"]),
+                                          _share(mix["equal_status_and_family"]),
+                                          bool(mix["equal_status_and_family"]["share"] >= SETTLED_SHARE))
+        out["random_mix_time"] = _target(issue, "random mix: auto kernel time <= 1/3 of the fixed 3000-period run's",
+                                         f"{mix['time_ratio']:.3f} (CPU time {mix['cpu_ratio']:.3f})",
+                                         bool(mix["time_ratio"] <= TIME_SHARE))
+    if "quickstart" in settling:
+        qs = settling["quickstart"]
+        out["quickstart_verdicts"] = _target(
+            issue, ">= 99 % same stuck_prone verdicts as a fixed 200-period transient, and faster"
+                   + _scaled(qs["instances"], FULL_SETTLING["quickstart"]),
+            f"{_share(qs['equal_stuck_prone'])}; time ratio {qs['time_ratio']:.2f}",
+            bool(qs["equal_stuck_prone"]["share"] >= SETTLED_SHARE and qs["time_ratio"] < 1.0))
+    return out
 
 
 def evaluate_targets(result: dict[str, Any]) -> dict[str, Any]:
-    """The engine's performance targets with the measured values and ``met`` (``None``: not measured)."""
+    """Every target with its measured value and ``met`` (``None``: not measured): the engine's
+    speed, the auto transient, and the earlier scaling and memory targets."""
     loads = result["workloads"]
-    scipy = {k: {"ratio": w["engine_vs_scipy"], "equal": w["scipy"]["equal_classification"]}
-             for k, w in loads.items()}
-    eventful = {k: w["event_in_closed_forms"] for k, w in loads.items() if k != "a"}
     scaling = {k: w["scaling"] for k, w in loads.items() if len(w["sizes"]) > 1}
-    million = result.get("million") or {}
-    rss = million.get("peak_rss_bytes")
-    roofline = loads["a"]["engine_vs_roofline"] if "a" in loads else None
-    return {
-        "engine_1000x_scipy": {"values": scipy, "met": all(v["ratio"] >= 1000 and v["equal"] == 1.0
-                                                          for v in scipy.values())},
-        "a_half_of_roofline": {"value": roofline, "met": None if roofline is None else roofline >= 0.5},
-        "event_cost_few_closed_forms": {"values": eventful, "threshold": FEW_CLOSED_FORMS,
-                                        "met": all(v <= FEW_CLOSED_FORMS for v in eventful.values())
-                                        if eventful else None},
-        "linear_scaling_1_3": {"values": scaling, "met": all(v <= 1.3 for v in scaling.values())
-                               if scaling else None},
-        "million_under_4_gib": {"value": rss, "met": None if rss is None else rss < 4 * GIB},
-    }
+    rss = (result.get("million") or {}).get("peak_rss_bytes")
+    out = {**engine_targets(result), **settling_targets(result)}
+    if scaling:
+        out["linear_scaling_1_3"] = _target("earlier", "linear scaling: time per instance-period within 1.3x "
+                                            "from the second-largest to the largest N",
+                                            ", ".join(f"({k}) {v:.3f}" for k, v in scaling.items()),
+                                            all(v <= 1.3 for v in scaling.values()))
+    out["million_under_4_gib"] = _target("earlier", "1e6 instances in batches under 4 GiB peak RSS",
+                                         "not run" if rss is None else f"{rss / GIB:.2f} GiB",
+                                         None if rss is None else bool(rss < 4 * GIB))
+    return out
 
 
 def _plain(value: Any) -> Any:
@@ -63,7 +155,7 @@ def _rate(value: float) -> str:
 
 
 def _met(flag: bool | None) -> str:
-    return "not measured" if flag is None else ("MET" if flag else "NOT MET")
+    return "not measured" if flag is None else ("met" if flag else "NOT MET")
 
 
 def format_report(result: dict[str, Any]) -> str:
@@ -77,8 +169,11 @@ def format_report(result: dict[str, Any]) -> str:
         + f"; {m['cpu']}, {m['cores']} cores, {m['machine']}, {m['taichi_cpu_threads']} Taichi CPU threads",
         f"load average at start {load[0]:.2f}, at end {(m.get('load_average_end') or [math.nan])[0]:.2f} "
         "(other processes share the machine when these exceed 0)",
-        f"{s['transient_periods']} transient + {s['record_periods']} record periods per instance; "
+        f"{s['transient_periods']} transient + {s['record_periods']} record periods per instance (timed runs; "
+        f"each workload also runs the auto default); detection {s.get('detection', 'grid')!r}; "
         "rates in instance-periods per second (ip/s); scipy loop: " + s["scipy"],
+        "baselines (reference, scipy loop) run settled rows of the auto run (periodic or no_motion) with a fixed "
+        "transient of that row's transient_used, and compare only those rows",
         "cpu use: the kernel's CPU time / (wall time x Taichi threads); well below 100% means other "
         "processes took the cores",
         "",
@@ -97,9 +192,14 @@ def format_report(result: dict[str, Any]) -> str:
         for name, label in (("reference", "reference"), ("scipy", "scipy loop")):
             b = w[name]
             ratio = w["engine_vs_" + name]
-            out.append(f"  {label:<10} {b['n']:>3} instances {b['seconds']:8.2f} s  {_rate(b['rate']):>7} ip/s   "
-                       f"engine/{name} = {ratio:,.0f}x   equal classification {b['equal_classification']:.0%}"
-                       f" (family {b['equal_family']:.0%})")
+            compared = (f"{b['compared']} settled rows compared (of {b['settled']} settled in {b['rows']}; "
+                        f"{b['too_long']} with longer transients skipped)")
+            if b["compared"]:
+                out.append(f"  {label:<10} {b['seconds']:8.2f} s  {_rate(b['rate']):>7} ip/s   engine/{name} = "
+                           f"{ratio:,.0f}x   equal classification {b['equal_classification']:.0%} (family "
+                           f"{b['equal_family']:.0%}); {compared}")
+            else:
+                out.append(f"  {label:<10} no ratio: {compared}")
         bd = w["breakdown"]
         out.append(f"  ns per detection step at N={w['sizes'][0]['n']} (best of 2): roofline "
                    f"{bd['roofline_ns_per_step']:.2f}, engine {bd['engine_ns_per_step']:.2f}, engine with a "
@@ -115,10 +215,15 @@ def format_report(result: dict[str, Any]) -> str:
         if auto:
             low, high = auto["settled_interval"]
             auto_statuses = ", ".join(f"{k} {v}" for k, v in auto["statuses"].items())
-            out.append(f"  auto transient at N={auto['n']}: kernel {auto['kernel_s']:.3g} s (fixed "
-                       f"{auto['fixed_kernel_s']:.3g} s), settled {auto['settled_share']:.1%} "
+            out.append(f"  auto transient at N={auto['n']}: kernel {auto['kernel_s']:.3g} s for {auto['periods']} "
+                       f"instance-periods ({_rate(auto['rate'])} ip/s; fixed transient {auto['fixed_kernel_s']:.3g} s, "
+                       f"{_rate(auto['fixed_rate'])} ip/s), settled {auto['settled_share']:.1%} "
                        f"[{low:.1%}, {high:.1%}], median transient {auto['transient_used_median']:.0f} periods; "
                        f"{auto_statuses}")
+        sweep = w.get("steps_sweep")
+        if sweep:
+            out.append(f"  kernel rate by steps_per_period at N={sweep['n']}: "
+                       + ", ".join(f"{k}: {_rate(v)} ip/s" for k, v in sweep["rates"].items()))
         out.append("")
     million = result.get("million")
     if million:
@@ -128,25 +233,56 @@ def format_report(result: dict[str, Any]) -> str:
             out.append(f"workload (a), {million['n']} instances in batches of {million['batch_size']} "
                        f"(integrate_ensemble, child process): {million['seconds']:.1f} s, "
                        f"{_rate(million['rate'])} ip/s, peak RSS {million['peak_rss_bytes'] / GIB:.2f} GiB")
+    out += format_target_workloads(result)
     out.append(f"peak RSS of the benchmark process {result['peak_rss_bytes'] / GIB:.2f} GiB; "
                f"total {result['seconds']:.0f} s")
-    t = result["targets"]
-    out += ["", "targets:"]
-    ratios = ", ".join(f"({k}) {v['ratio']:,.0f}x at {v['equal']:.0%} equal" for k, v in
-                       t["engine_1000x_scipy"]["values"].items())
-    out.append(f"  engine >= 1000x scipy loop, equal classification: {_met(t['engine_1000x_scipy']['met'])}  [{ratios}]")
-    value = t["a_half_of_roofline"]["value"]
-    out.append(f"  (a) >= 50% of roofline: {_met(t['a_half_of_roofline']['met'])}  "
-               f"[{'-' if value is None else f'{value:.1%}'}]")
-    costs = ", ".join(f"({k}) {v:.1f}" for k, v in t["event_cost_few_closed_forms"]["values"].items())
-    out.append(f"  event <= {FEW_CLOSED_FORMS:g} closed-form evaluations: "
-               f"{_met(t['event_cost_few_closed_forms']['met'])}  [{costs}]")
-    scal = ", ".join(f"({k}) {v:.3f}" for k, v in t["linear_scaling_1_3"]["values"].items())
-    out.append(f"  linear scaling (<= 1.3x): {_met(t['linear_scaling_1_3']['met'])}  [{scal}]")
-    rss = t["million_under_4_gib"]["value"]
-    out.append(f"  1e6 instances under 4 GiB: {_met(t['million_under_4_gib']['met'])}"
-               + ("" if rss is None else f"  [{rss / GIB:.2f} GiB]"))
+    out += ["", "Targets (measured in this run):"] + format_targets(result["targets"])
     return "\n".join(out)
 
 
-__all__ = ["FEW_CLOSED_FORMS", "evaluate_targets", "format_report", "json_line"]
+def format_target_workloads(result: dict[str, Any]) -> list[str]:
+    """Lines of the extreme-range, settling and quick-start-study runs."""
+    out = []
+    extreme = result.get("extreme")
+    if extreme:
+        statuses = ", ".join(f"{k} {v}" for k, v in extreme["statuses"].items())
+        out.append(f"extreme-range set: {extreme['n']} instances x {extreme['periods']} periods in "
+                   f"{extreme['seconds']:.1f} s ({_rate(extreme['rate'])} ip/s); {statuses}")
+    settling = result.get("settling") or {}
+    if "omega8" in settling:
+        o8 = settling["omega8"]
+        out.append(f"settling, generic Omega = 8, {o8['instances']} random free states: periodic "
+                   f"{_share(o8['periodic'])}, P_{{5}} {_share(o8['family_P5'])}; kernel {o8['kernel_s']:.2f} s")
+    if "random" in settling:
+        mix, spent = settling["random"], settling["random"]["auto_time"]
+        per_status = ", ".join(f"{k} {v['rows']} rows / {v['periods']} periods" for k, v in spent["by_status"].items())
+        out.append(f"settling, random mix of {mix['instances']}: equal to fixed 3000 {_share(mix['equal_status_and_family'])}; "
+                   f"kernel {mix['auto_kernel_s']:.2f} s vs {mix['fixed3000_kernel_s']:.2f} s ({mix['time_ratio']:.3f}; "
+                   f"CPU {mix['cpu_ratio']:.3f}); auto integrates {spent['periods']} of the fixed run's "
+                   f"{mix['fixed_periods']} periods ({per_status}; {spent['chunk_launches']} launches)")
+        longer = next((v for k, v in mix.items() if k.startswith("disagreements_vs_fixed")), None)
+        if longer:
+            out.append(f"  of its {longer['rows']} disagreements, a longer fixed transient agrees with auto on "
+                       f"{longer['auto_equal']}, with the fixed 3000 on {longer['fixed3000_equal']}")
+    if "quickstart" in settling:
+        qs = settling["quickstart"]
+        out.append(f"settling, quickstart first {qs['instances']}: stuck_prone equal to fixed 200 "
+                   f"{_share(qs['equal_stuck_prone'])}; kernel {qs['auto_kernel_s']:.2f} s vs "
+                   f"{qs['fixed200_kernel_s']:.2f} s")
+    study = result.get("study")
+    if study:
+        out.append("quick start study (wall, child process): " + (study.get("error") or ", ".join(
+            f"{v:.1f} s" for v in study["seconds"]) + " (the last on a warm kernel cache)"))
+    return out
+
+
+def format_targets(targets: dict[str, Any]) -> list[str]:
+    """The targets table: issue, target, measured value, met / not met."""
+    width = max((len(t["target"]) for t in targets.values()), default=10)
+    lines = [f"  {'':<22} {'target':<{width}}  {'measured':<44}  verdict"]
+    for t in targets.values():
+        lines.append(f"  {t['issue']:<22} {t['target']:<{width}}  {t['value']:<44}  {_met(t['met'])}")
+    return lines
+
+
+__all__ = ["evaluate_targets", "format_report", "format_targets", "json_line"]

@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from wedgemc.atlas.intervals import binomial_interval
+from wedgemc.bench.study_wall import QUICKSTART_CONFIG
 from wedgemc.contract.settings import ClassifySettings, IntegrateSettings
 from wedgemc.model.params import PARAMETER_NAMES, PRESETS
 from wedgemc.simulation.engines import TaichiEnsembleEngine
@@ -102,8 +103,8 @@ def settled_share(table: pd.DataFrame) -> dict[str, Any]:
     return share(table["status_reason"].str.startswith("settled").to_numpy())
 
 
-def omega8(n: int, seed: int) -> dict[str, Any]:
-    table, seconds = timed_run(generic_table(n, seed, omega=8.0), IntegrateSettings(), ClassifySettings())
+def omega8(n: int, seed: int, base: IntegrateSettings | None = None) -> dict[str, Any]:
+    table, seconds = timed_run(generic_table(n, seed, omega=8.0), base or IntegrateSettings(), ClassifySettings())
     return {"instances": n, "periodic": share((table["status"] == "periodic").to_numpy()),
             "family_P5": share((table["structure_family"] == "P_{5}").to_numpy()),
             "settled": settled_share(table), "kernel_s": seconds,
@@ -128,15 +129,17 @@ def where_time_goes(table: pd.DataFrame, launches: list[int], record_periods: in
             "rows_launched": int(sum(launches))}
 
 
-def random_generic(n: int, seed: int, longer: int = 6000) -> dict[str, Any]:
+def random_generic(n: int, seed: int, longer: int = 6000, base: IntegrateSettings | None = None) -> dict[str, Any]:
     """The random mix against a fixed 3000-period transient; the rows where they differ also
-    against a fixed ``longer``-period one (which of the two was short)."""
+    against a fixed ``longer``-period one (which of the two was short). ``base``: the auto
+    run's settings (default: all defaults); the fixed runs differ only in the transient."""
+    base = base or IntegrateSettings()
     prepared = generic_table(n, seed, omega=None)
     launches: list[int] = []
     cpu = time.process_time()
-    auto, auto_s = timed_run(prepared, IntegrateSettings(), ClassifySettings(), launches)
+    auto, auto_s = timed_run(prepared, base, ClassifySettings(), launches)
     auto_cpu, cpu = time.process_time() - cpu, time.process_time()
-    fixed, fixed_s = timed_run(prepared, IntegrateSettings(transient_periods=3000), ClassifySettings())
+    fixed, fixed_s = timed_run(prepared, replace(base, transient_periods=3000), ClassifySettings())
     fixed_cpu = time.process_time() - cpu
     same = same_verdict(auto, fixed)
     differ = np.flatnonzero(~same)
@@ -146,11 +149,11 @@ def random_generic(n: int, seed: int, longer: int = 6000) -> dict[str, Any]:
            "auto_status": auto["status"].value_counts().to_dict(),
            "fixed3000_status": fixed["status"].value_counts().to_dict(),
            "transient_used_median": float(auto["transient_used"].median()),
-           "auto_time": where_time_goes(auto, launches, IntegrateSettings().record_periods),
-           "fixed_periods": int(n * (3000 + IntegrateSettings().record_periods))}
+           "auto_time": where_time_goes(auto, launches, base.record_periods),
+           "fixed_periods": int(n * (3000 + base.record_periods))}
     if longer and len(differ):
         rows = prepared.iloc[differ].reset_index(drop=True)
-        long_run, long_s = timed_run(rows, IntegrateSettings(transient_periods=longer), ClassifySettings())
+        long_run, long_s = timed_run(rows, replace(base, transient_periods=longer), ClassifySettings())
         auto_rows, fixed_rows = auto.iloc[differ].reset_index(drop=True), fixed.iloc[differ].reset_index(drop=True)
         out[f"disagreements_vs_fixed{longer}"] = {
             "rows": int(len(differ)), "auto_equal": int(same_verdict(auto_rows, long_run).sum()),
@@ -159,14 +162,15 @@ def random_generic(n: int, seed: int, longer: int = 6000) -> dict[str, Any]:
     return out
 
 
-def quickstart(n: int, config_path: str) -> dict[str, Any]:
+def quickstart(n: int, config_path: str, detection: str | None = None) -> dict[str, Any]:
     from wedgemc.study.config import load_config
     from wedgemc.study.sampling import sample_instances
 
     config = load_config(config_path)
     prepared = sample_instances(config, 0, n)
-    auto, auto_s = timed_run(prepared, config.integrate, config.classify)
-    fixed_settings = replace(config.integrate, transient_periods=200)
+    settings = config.integrate if detection is None else replace(config.integrate, detection=detection)
+    auto, auto_s = timed_run(prepared, settings, config.classify)
+    fixed_settings = replace(settings, transient_periods=200)
     fixed, fixed_s = timed_run(prepared, fixed_settings, config.classify)
     same = auto["stuck_prone"].to_numpy() == fixed["stuck_prone"].to_numpy()
     return {"instances": n, "equal_stuck_prone": share(same), "auto_settled": settled_share(auto),
@@ -175,18 +179,21 @@ def quickstart(n: int, config_path: str) -> dict[str, Any]:
 
 
 def run_settling_benchmark(omega8_n: int, random_n: int, quickstart_n: int, seed: int = 7,
-                           quickstart_config: str = "studies/quickstart.toml") -> dict[str, Any]:
-    """All three measurements (0 skips one); the Taichi kernel is compiled first, untimed."""
+                           quickstart_config: str | Path = QUICKSTART_CONFIG,
+                           integrate: IntegrateSettings | None = None, longer: int = 6000) -> dict[str, Any]:
+    """All three measurements (0 skips one); the Taichi kernel is compiled first, untimed.
+    ``integrate``: the auto runs' settings (default: all defaults; the bench passes its detection)."""
+    integrate = integrate or IntegrateSettings()
     warm = generic_table(2, seed, omega=8.0)
-    timed_run(warm, IntegrateSettings(), ClassifySettings())
+    timed_run(warm, integrate, ClassifySettings())
     out: dict[str, Any] = {"command": (f"python -m wedgemc.bench.settling --omega8 {omega8_n} --random {random_n} "
                                        f"--quickstart {quickstart_n} --seed {seed}")}
     if omega8_n:
-        out["omega8"] = omega8(omega8_n, seed)
+        out["omega8"] = omega8(omega8_n, seed, integrate)
     if random_n:
-        out["random"] = random_generic(random_n, seed)
+        out["random"] = random_generic(random_n, seed, longer, integrate)
     if quickstart_n and Path(quickstart_config).exists():
-        out["quickstart"] = quickstart(quickstart_n, quickstart_config)
+        out["quickstart"] = quickstart(quickstart_n, str(quickstart_config), integrate.detection)
     return out
 
 

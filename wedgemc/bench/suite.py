@@ -39,6 +39,15 @@ QUICK_SIZES = (200, 2000)
 QUICK_PERIODS = (10, 8)
 MILLION = 1_000_000
 MILLION_BATCH = 65536
+#: Detection steps per period of the rate sweep on workload (a), and its largest instance count.
+STEPS_SWEEP = (128, 256, 1024)
+SWEEP_MAX = 10000
+#: Extreme-range instances (README, *Performance*): full run and ``--quick``.
+EXTREME_INSTANCES = 20000
+QUICK_EXTREME_INSTANCES = 100
+#: Instances of the settling targets (Omega = 8, random mix, quickstart): full run and ``--quick``.
+SETTLING_SIZES = (500, 1000, 4096)
+QUICK_SETTLING_SIZES = (100, 200, 512)
 WORKLOADS = {
     "a": "generic set, Omega = 6 (pure impact)",
     "b": "generic set, Omega = 1.35 (chatter, capture, stick, stuck)",
@@ -152,23 +161,51 @@ def _rows(prepared: pd.DataFrame):
         yield params, InitialState(t0=t0, x1=x1, y1=y1, x2=x2, y2=y2)
 
 
-def time_baseline(which: str, prepared: pd.DataFrame, integrate, classify,
-                  engine_rows: Sequence[dict]) -> dict[str, Any]:
-    """Time the reference integrator or the scipy loop on ``prepared`` and compare classes."""
+#: Statuses of a settled classification: the only ones a baseline comparison counts (aperiodic,
+#: converging and unconverged rows may differ by a trajectory's details or be slow transients).
+SETTLED_STATUSES = ("periodic", "no_motion")
+#: Longest auto transient of a row the baselines integrate (they are slow; longer rows are skipped and counted).
+BASELINE_MAX_TRANSIENT = 600
+
+
+def settled_rows(auto_columns: dict, count: int) -> tuple[list[int], dict[str, int]]:
+    """The first ``count`` rows of an auto run with a settled status and a transient of at most
+    :data:`BASELINE_MAX_TRANSIENT` periods, and how many rows were settled / skipped as too long."""
+    settled = [k for k, status in enumerate(auto_columns["status"]) if status in SETTLED_STATUSES]
+    short = [k for k in settled if auto_columns["transient_used"][k] <= BASELINE_MAX_TRANSIENT]
+    return short[:count], {"rows": len(auto_columns["status"]), "settled": len(settled),
+                           "too_long": len(settled) - len(short)}
+
+
+def time_baseline(which: str, prepared: pd.DataFrame, integrate, classify, auto_columns: dict,
+                  count: int) -> dict[str, Any]:
+    """Time the reference integrator or the scipy loop on settled rows of an auto run and compare classes.
+
+    Each chosen row (:func:`settled_rows`) is integrated with a fixed transient equal to its
+    ``transient_used``, so the baseline classifies the same record window as the engine's
+    default run; ``compared`` rows, of ``settled`` settled ones in ``rows``.
+    """
+    from dataclasses import replace
+
     from wedgemc.bench.solve_ivp_loop import simulate_scipy
     from wedgemc.simulation.api import simulate
 
-    summaries, start = [], time.perf_counter()
-    for params, initial in _rows(prepared):
+    chosen, counts = settled_rows(auto_columns, count)
+    summaries, periods, start = [], 0, time.perf_counter()
+    for k, (params, initial) in zip(chosen, _rows(prepared.iloc[chosen])):
+        settings = replace(integrate, transient_periods=int(auto_columns["transient_used"][k]))
+        periods += settings.transient_periods + settings.record_periods
         if which == "reference":
-            summaries.append(simulate(params, initial, engine="reference", integrate=integrate,
+            summaries.append(simulate(params, initial, engine="reference", integrate=settings,
                                       classify=classify).summary)
         else:
-            summaries.append(simulate_scipy(params, initial, integrate, classify)[0])
+            summaries.append(simulate_scipy(params, initial, settings, classify)[0])
     seconds = time.perf_counter() - start
+    engine_rows = [{name: auto_columns[name][k] for name in ("status", "structure", "structure_family")}
+                   for k in chosen]
     same = [same_classification(s, e) for s, e in zip(summaries, engine_rows)]
-    n, periods = len(prepared), integrate.transient_periods + integrate.record_periods
-    return {"n": n, "seconds": seconds, "rate": n * periods / seconds if seconds > 0 else math.nan,
+    return {"n": len(chosen), "compared": len(chosen), **counts, "periods": periods, "seconds": seconds,
+            "rate": periods / seconds if seconds > 0 else math.nan,
             "equal_classification": float(np.mean([s[0] for s in same])) if same else math.nan,
             "equal_family": float(np.mean([s[1] for s in same])) if same else math.nan}
 
@@ -201,7 +238,7 @@ def _engine_pass(engine, prepared: pd.DataFrame,
 
 
 def run_workload(key: str, sizes: Sequence[int], integrate, classify, arch: str, subsets: tuple[int, int],
-                 seed: int = 0, progress: Progress | None = None) -> dict[str, Any]:
+                 seed: int = 0, progress: Progress | None = None, sweep: Sequence[int] = ()) -> dict[str, Any]:
     """All figures of one workload (see the module docstring)."""
     from wedgemc.engine import layout
     from wedgemc.engine.ensemble import TaichiEngine
@@ -233,11 +270,10 @@ def run_workload(key: str, sizes: Sequence[int], integrate, classify, arch: str,
     cf_periods = min(periods, 4)
     cf_seconds = closed_form_rate(consts[:len(small)], cf_periods, arch)[0]
     closed_form_ns = 1e9 * cf_seconds / (2 * cf_periods * steps[:len(small)].sum())
-    rows, first_columns = [], None
+    rows = []
     for n in sizes:
         say(f"  workload ({key}) N = {n}: engine")
         kernel, kernel_cpu, classified, columns, _ = _engine_pass(engine, prepared.iloc[:n])
-        first_columns = first_columns or columns
         roof = roofline_rate(consts[:n], periods, arch)[0]
         total_steps = periods * float(steps[:n].sum())
         events = events_per_ip * n * periods
@@ -251,13 +287,13 @@ def run_workload(key: str, sizes: Sequence[int], integrate, classify, arch: str,
             "statuses": pd.Series(columns["status"]).value_counts().to_dict(),
         })
     last = rows[-1]
-    engine_rows = [{name: first_columns[name][k] for name in ("status", "structure", "structure_family")}
-                   for k in range(min(sizes))]
+    say(f"  workload ({key}): auto transient on {len(small)} instances")
+    auto = auto_pass(small, integrate, classify, arch, t_full)
+    auto_columns = auto.pop("columns")
     baselines = {}
     for which, count in zip(("reference", "scipy"), subsets):
-        say(f"  workload ({key}): {which} on {min(count, len(small))} instances")
-        baselines[which] = time_baseline(which, small.iloc[:count], integrate, classify, engine_rows)
-    auto = auto_pass(small, integrate, classify, arch, t_full)
+        say(f"  workload ({key}): {which} on up to {count} settled instances")
+        baselines[which] = time_baseline(which, small, integrate, classify, auto_columns, count)
     n_small = len(small)
     window_steps = (integrate.record_periods - 2) * float(steps[:n_small].sum())
     prev = rows[-2] if len(rows) > 1 else rows[-1]
@@ -279,27 +315,53 @@ def run_workload(key: str, sizes: Sequence[int], integrate, classify, arch: str,
             if window_steps > 0 else math.nan,
         },
         "auto": auto,
+        "steps_sweep": steps_sweep(key, prepared.iloc[:min(max(sizes), SWEEP_MAX)], integrate, classify, arch,
+                                   sweep, say) if sweep else None,
         "peak_rss_bytes": peak_rss_bytes(),
     }
 
 
 def auto_pass(small: pd.DataFrame, integrate, classify, arch: str, fixed_kernel_s: float) -> dict[str, Any]:
     """The default ``"auto"`` transient on the small size, beside the fixed one timed above:
-    kernel seconds, statuses, the share of rows whose transient settled (Jeffreys 95 %
-    interval) and the median ``transient_used``."""
+    kernel seconds, periods integrated and rate (and the fixed run's), statuses, the share of
+    rows whose transient settled (Jeffreys 95 % interval), the median ``transient_used`` and
+    the instance columns (``columns``, for the baselines)."""
     from wedgemc.atlas.intervals import binomial_interval
     from wedgemc.contract.settings import IntegrateSettings
     from wedgemc.engine.ensemble import TaichiEngine
 
     settings = IntegrateSettings(**{**integrate.as_dict(), "transient_periods": "auto"})
     engine = TaichiEngine(settings, classify, arch=arch, batch_size=len(small))
+    engine.run_batch(small.iloc[:2])  # the chunked kernel compiles (or loads) on its first launch: not timed
     kernel, _, _, columns, _ = _engine_pass(engine, small)
     settled = int(sum(reason.startswith("settled") for reason in columns["status_reason"]))
     low, high = binomial_interval(settled, len(small))
-    return {"n": len(small), "kernel_s": kernel, "fixed_kernel_s": fixed_kernel_s,
-            "statuses": pd.Series(columns["status"]).value_counts().to_dict(),
+    periods = int(np.sum(columns["transient_used"])) + len(small) * integrate.record_periods
+    fixed_periods = len(small) * (integrate.transient_periods + integrate.record_periods)
+    return {"n": len(small), "kernel_s": kernel, "fixed_kernel_s": fixed_kernel_s, "periods": periods,
+            "rate": periods / kernel if kernel > 0 else math.nan,
+            "fixed_rate": fixed_periods / fixed_kernel_s if fixed_kernel_s > 0 else math.nan,
+            "statuses": pd.Series(columns["status"]).value_counts().to_dict(), "columns": columns,
             "settled_share": settled / len(small), "settled_interval": [float(low), float(high)],
             "transient_used_median": float(np.median(columns["transient_used"]))}
+
+
+def steps_sweep(key: str, prepared: pd.DataFrame, integrate, classify, arch: str, steps: Sequence[int],
+                say: Progress) -> dict[str, Any]:
+    """Kernel rate of workload ``key`` at each ``steps_per_period`` (same instances and periods)."""
+    from dataclasses import replace
+
+    from wedgemc.engine.ensemble import TaichiEngine
+
+    rates = {}
+    periods = integrate.transient_periods + integrate.record_periods
+    for value in steps:
+        say(f"  workload ({key}): steps_per_period = {value} on {len(prepared)} instances")
+        engine = TaichiEngine(replace(integrate, steps_per_period=int(value)), classify, arch=arch,
+                              batch_size=len(prepared))
+        seconds = _engine_pass(engine, prepared, classify_rows=False)[0]
+        rates[int(value)] = len(prepared) * periods / seconds
+    return {"n": len(prepared), "rates": rates}
 
 
 def run_million(n: int, integrate, classify, arch: str, batch_size: int = MILLION_BATCH,
@@ -341,7 +403,9 @@ def _million_child(spec: dict[str, Any]) -> dict[str, Any]:
 def run_benchmark(arch: str = "cpu", sizes: Sequence[int] = DEFAULT_SIZES, periods: Sequence[int] = DEFAULT_PERIODS,
                   quick: bool = False, progress: Progress | None = None, subsets: tuple[int, int] = (10, 10),
                   million: int | None = None, workloads: Sequence[str] = tuple(WORKLOADS),
-                  seed: int = 0) -> dict[str, Any]:
+                  seed: int = 0, detection: str = "grid", sweep: Sequence[int] | None = None,
+                  extreme: int | None = None, settling: Sequence[int] | None = None,
+                  study: bool = True) -> dict[str, Any]:
     """Run the benchmark and return every figure (the JSON object of ``wedgemc bench``).
 
     Parameters
@@ -351,24 +415,38 @@ def run_benchmark(arch: str = "cpu", sizes: Sequence[int] = DEFAULT_SIZES, perio
     sizes
         Engine sizes N of every workload; the scaling check compares the last two.
     periods
-        ``(transient_periods, record_periods)`` of every instance.
+        ``(transient_periods, record_periods)`` of every timed instance (a fixed transient;
+        each workload also runs the ``"auto"`` default on its smallest size).
     quick
-        Small run for tests: sizes 200 and 2000, 10 + 8 periods, 2-instance baseline
-        subsets and no 1e6 run (explicit non-default arguments are kept).
+        Small run: sizes 200 and 2000, 10 + 8 periods, 2-instance baseline subsets, no 1e6
+        run, 100 extreme-range instances and the settling targets on 100 / 200 / 512
+        instances (explicit non-default arguments are kept).
     progress
         Called with a line of text as the benchmark proceeds.
     subsets
-        Instances run by the reference integrator and by the scipy loop per workload.
+        Settled instances (of the smallest size's auto run) run by the reference integrator and by the scipy loop.
     million
         Instances of the batched workload-(a) run (0: skip; default 1e6, 0 if ``quick``).
     workloads, seed
         Which workloads to run; seed of the instance draws.
+    detection
+        ``[integrate] detection`` of every run (``"grid"`` or ``"certified"``).
+    sweep
+        ``steps_per_period`` values of the rate sweep on workload (a) (default 128, 256, 1024; empty: skip).
+    extreme
+        Extreme-range instances (:mod:`wedgemc.bench.extreme`; default 20000, 100 if ``quick``; 0: skip).
+    settling
+        Instances of the settling targets ``(omega8, random, quickstart)`` (:mod:`wedgemc.bench.settling`;
+        default 500, 1000, 4096; 100, 200, 512 if ``quick``; 0 skips one).
+    study
+        Time the quick start's study on a warm kernel cache (:mod:`wedgemc.bench.study_wall`).
 
     Returns
     -------
     dict
         ``machine``, ``settings``, ``workloads`` (per key: per-size figures, baselines,
-        ratios, costs), ``million``, ``peak_rss_bytes``, ``targets`` and ``seconds``.
+        ratios, costs, the auto run, the sweep), ``million``, ``extreme``, ``settling``,
+        ``study``, ``peak_rss_bytes``, ``targets`` and ``seconds``.
     """
     from wedgemc.bench.report import evaluate_targets
     from wedgemc.engine.runtime import ensure_taichi
@@ -380,35 +458,65 @@ def run_benchmark(arch: str = "cpu", sizes: Sequence[int] = DEFAULT_SIZES, perio
         subsets = (2, 2) if subsets == (10, 10) else subsets
         million = 0 if million is None else million
     million = MILLION if million is None else million
+    extreme = (QUICK_EXTREME_INSTANCES if quick else EXTREME_INSTANCES) if extreme is None else int(extreme)
+    settling = tuple(QUICK_SETTLING_SIZES if quick else SETTLING_SIZES) if settling is None else tuple(settling)
+    sweep = STEPS_SWEEP if sweep is None else tuple(sweep)
     sizes = tuple(sorted({int(n) for n in sizes}))
     if not sizes or min(sizes) < 1:
         raise ConfigError("sizes", sizes, "one or more instance counts >= 1")
     started = time.perf_counter()
     ensure_taichi(arch)
-    integrate = IntegrateSettings(transient_periods=int(periods[0]), record_periods=int(periods[1]))
+    integrate = IntegrateSettings(transient_periods=int(periods[0]), record_periods=int(periods[1]),
+                                  detection=detection)
     classify = ClassifySettings()
     result: dict[str, Any] = {
         "machine": machine_info(arch),
         "settings": {"sizes": list(sizes), "transient_periods": integrate.transient_periods,
                      "record_periods": integrate.record_periods, "steps_per_period": integrate.steps_per_period,
-                     "subsets": list(subsets), "quick": quick, "seed": seed, "scipy": "DOP853, rtol 1e-10"},
+                     "detection": detection, "subsets": list(subsets), "quick": quick, "seed": seed,
+                     "scipy": "DOP853, rtol 1e-10", "extreme": extreme, "settling": list(settling),
+                     "sweep": list(sweep)},
         "workloads": {},
     }
+    say = progress or (lambda message: None)
     for key in workloads:
-        if progress:
-            progress(f"workload ({key}): {WORKLOADS[key]}")
-        result["workloads"][key] = run_workload(key, sizes, integrate, classify, arch, subsets, seed, progress)
+        say(f"workload ({key}): {WORKLOADS[key]}")
+        result["workloads"][key] = run_workload(key, sizes, integrate, classify, arch, subsets, seed, progress,
+                                                sweep=sweep if key == "a" else ())
+    result["million"] = None
     if million > 0:
-        if progress:
-            progress(f"workload (a) with {million} instances in batches of {MILLION_BATCH} (child process)")
+        say(f"workload (a) with {million} instances in batches of {MILLION_BATCH} (child process)")
         result["million"] = run_million(million, integrate, classify, arch, seed=seed)
-    else:
-        result["million"] = None
+    result.update(run_target_workloads(integrate, classify, arch, extreme, settling, study, seed, say))
     result["peak_rss_bytes"] = peak_rss_bytes()
     result["machine"]["load_average_end"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
     result["seconds"] = time.perf_counter() - started
     result["targets"] = evaluate_targets(result)
     return result
+
+
+def run_target_workloads(integrate, classify, arch: str, extreme: int, settling: Sequence[int], study: bool,
+                         seed: int, say: Progress) -> dict[str, Any]:
+    """The workloads that only serve a target: extreme ranges, settling, the quick start's wall time."""
+    from dataclasses import replace
+
+    from wedgemc.bench import settling as settle
+    from wedgemc.bench.extreme import run_extreme
+    from wedgemc.bench.study_wall import time_study
+
+    out: dict[str, Any] = {"extreme": None, "settling": None, "study": None}
+    if extreme > 0:
+        say(f"extreme-range set: {extreme} instances x 28 periods")
+        out["extreme"] = run_extreme(extreme, integrate, classify, arch, seed=seed)
+    omega8_n, random_n, quickstart_n = (list(settling) + [0, 0, 0])[:3]
+    if any((omega8_n, random_n, quickstart_n)):
+        say(f"settling targets: Omega = 8 x {omega8_n}, random mix x {random_n}, quickstart x {quickstart_n}")
+        auto = replace(integrate, transient_periods="auto", record_periods=32)  # the defaults but detection
+        out["settling"] = settle.run_settling_benchmark(omega8_n, random_n, quickstart_n, integrate=auto)
+    if study:
+        say("quick start study, twice in a child process (the second on a warm kernel cache)")
+        out["study"] = time_study(detection=integrate.detection, arch=arch)
+    return out
 
 
 def parse_sizes(text: str) -> tuple[int, ...]:
@@ -420,6 +528,18 @@ def parse_sizes(text: str) -> tuple[int, ...]:
     if not sizes or min(sizes) < 1:
         raise ConfigError("--sizes", text, "comma-separated instance counts >= 1, e.g. 1000,10000,100000")
     return sizes
+
+
+def parse_settling(text: str) -> tuple[int, int, int]:
+    """``"500,1000,4096"`` -> instances of the settling targets (Omega = 8, random mix, quickstart; 0 skips)."""
+    try:
+        values = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or min(values) < 0:
+        raise ConfigError("--settling", text, "three instance counts >= 0 (Omega = 8, random mix, quickstart), "
+                                              "e.g. 500,1000,4096")
+    return values  # type: ignore[return-value]
 
 
 def parse_periods(text: str) -> tuple[int, int]:

@@ -14,14 +14,20 @@ __all__ = ["bench_command"]
 def bench_command(args: argparse.Namespace) -> int:
     """Measure the engine at the sizes and periods asked for; the report, then one JSON line."""
     from wedgemc.bench.report import format_report, json_line
-    from wedgemc.bench.suite import DEFAULT_PERIODS, DEFAULT_SIZES, parse_periods, parse_sizes, run_benchmark
+    from wedgemc.bench.suite import (DEFAULT_PERIODS, DEFAULT_SIZES, parse_periods, parse_settling, parse_sizes,
+                                     run_benchmark)
 
     sizes = parse_sizes(args.sizes) if args.sizes else DEFAULT_SIZES
     periods = parse_periods(args.periods) if args.periods else DEFAULT_PERIODS
-    if args.million is not None and args.million < 0:
-        raise ConfigError("--million", args.million, "an integer >= 0")
+    for name in ("million", "extreme"):
+        value = getattr(args, name)
+        if value is not None and value < 0:
+            raise ConfigError(f"--{name}", value, "an integer >= 0")
+    settling = parse_settling(args.settling) if args.settling else None
     result = run_benchmark(arch=args.arch, sizes=sizes, periods=periods, quick=args.quick, million=args.million,
-                           progress=lambda line: print(line, file=sys.stderr, flush=True))
+                           progress=lambda line: print(line, file=sys.stderr, flush=True),
+                           detection=args.detection, extreme=args.extreme, settling=settling,
+                           study=not args.no_study)
     if not args.json:
         print(format_report(result))
     print(json_line(result), flush=True)
