@@ -41,7 +41,7 @@ def engine_targets(result: dict[str, Any]) -> dict[str, dict[str, Any]]:
         rows = {k: (w["engine_vs_scipy"], w["scipy"]["equal_classification"], w["scipy"]["compared"])
                 for k, w in loads.items()}
         met = all(c > 0 and r >= SCIPY_RATIO and e == 1.0 for r, e, c in rows.values())
-        value = "; ".join(f"({k}) {r:,.0f}x, {e:.0%} equal of {c} settled" if c else f"({k}) no settled row compared"
+        value = "; ".join(f"({k}) {r:,.0f}x ({round(e * c)}/{c} equal)" if c else f"({k}) no settled row compared"
                           for k, (r, e, c) in rows.items())
         out["scipy_3000x"] = _target(issue, f"every workload >= {SCIPY_RATIO:,.0f}x the scipy loop at equal "
                                             "classification of settled rows", value, met)
@@ -97,7 +97,8 @@ def settling_targets(result: dict[str, Any]) -> dict[str, dict[str, Any]]:
                                           "3000-period transient" + _scaled(mix["instances"], FULL_SETTLING["random"]),
                                           _share(mix["equal_status_and_family"]),
                                           bool(mix["equal_status_and_family"]["share"] >= SETTLED_SHARE))
-        out["random_mix_time"] = _target(issue, "random mix: auto kernel time <= 1/3 of the fixed 3000-period run's",
+        out["random_mix_time"] = _target(issue, "random mix: auto kernel time <= 1/3 of the fixed 3000-period run's"
+                                         + _scaled(mix["instances"], FULL_SETTLING["random"]),
                                          f"{mix['time_ratio']:.3f} (CPU time {mix['cpu_ratio']:.3f})",
                                          bool(mix["time_ratio"] <= TIME_SHARE))
     if "quickstart" in settling:

@@ -187,7 +187,7 @@ def run_settling_benchmark(omega8_n: int, random_n: int, quickstart_n: int, seed
     warm = generic_table(2, seed, omega=8.0)
     timed_run(warm, integrate, ClassifySettings())
     out: dict[str, Any] = {"command": (f"python -m wedgemc.bench.settling --omega8 {omega8_n} --random {random_n} "
-                                       f"--quickstart {quickstart_n} --seed {seed}")}
+                                       f"--quickstart {quickstart_n} --seed {seed} --longer {longer}")}
     if omega8_n:
         out["omega8"] = omega8(omega8_n, seed, integrate)
     if random_n:
@@ -203,12 +203,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--random", type=int, default=1000, help="random generic instances (default 1000)")
     parser.add_argument("--quickstart", type=int, default=4096, help="quickstart instances (default 4096)")
     parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--longer", type=int, default=6000,
+                        help="fixed transient of the re-run of the random mix's disagreements (default 6000; 0 skips)")
     args = parser.parse_args(argv)
     from wedgemc.engine.runtime import ensure_taichi
 
     ensure_taichi("cpu")
-    print(json.dumps(run_settling_benchmark(args.omega8, args.random, args.quickstart, args.seed), indent=1,
-                     default=str))
+    print(json.dumps(run_settling_benchmark(args.omega8, args.random, args.quickstart, args.seed, longer=args.longer),
+                     indent=1, default=str))
     return 0
 
 
