@@ -12,6 +12,13 @@ estimated as the engine's time over the roofline divided by the number of events
 a counting run of the kernel (the whole run as its record window) reports exactly.
 A 1e6-instance run of workload (a) through :func:`wedgemc.simulation.ensemble.integrate_ensemble`
 in batches runs in a child process, so its peak RSS is its own.
+
+Each workload also runs the ``"auto"`` default on its smallest size; the reference and scipy
+baselines run only rows that auto run left settled (periodic or no_motion), each with a fixed
+transient of its ``transient_used``, so "equal classification" never compares unsettled
+rows. Workload (a) adds a ``steps_per_period`` sweep. The target-only workloads (extreme
+ranges, settling, the quick start's wall time) are in :func:`run_target_workloads`; the
+targets table is :func:`wedgemc.bench.report.evaluate_targets`.
 """
 
 from __future__ import annotations
