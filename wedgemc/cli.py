@@ -117,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--detection", choices=("grid", "certified"), default="grid",
                        help="[integrate] detection of every run (default grid)")
     bench.add_argument("--extreme", type=int, default=None, metavar="N",
-                       help="extreme-range instances x 28 periods (default 20000, 100 with --quick; 0 skips)")
+                       help="extreme-range instances x 28 periods (default 20000, 2000 with --quick; 0 skips)")
     bench.add_argument("--settling", default=None, metavar="A,B,C",
                        help="instances of the settling targets: Omega = 8, random mix, quickstart "
                             "(default 500,1000,4096; 100,200,512 with --quick; 0 skips one)")

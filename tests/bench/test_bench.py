@@ -66,6 +66,11 @@ def test_quick_benchmark_has_every_field(quick_result):
         assert workload["peak_rss_bytes"] > 0
     assert set(result["workloads"]["a"]["steps_sweep"]["rates"]) == {128, 256}
     assert result["extreme"]["n"] == 8 and sum(result["extreme"]["statuses"].values()) == 8
+    # The grid cap applies: 3 of the first 8 extreme rows need > 16384 steps (62976, 182784, 22528) and
+    # end unconverged without being integrated; the report says how many.
+    assert result["extreme"]["max_steps_per_period"] == 16384
+    assert result["extreme"]["capped"] == 3 <= result["extreme"]["statuses"]["unconverged"]
+    assert "3 over max_steps_per_period = 16384" in format_report(result)
     assert result["settling"]["random"]["instances"] == 12
 
 

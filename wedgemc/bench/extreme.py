@@ -6,6 +6,9 @@ Masses ``m1, m2`` log-uniform in [0.01, 1e5], stiffnesses ``k1, k2`` log-uniform
 load ``B0 = -k1 U(0, 2)`` (so displacements stay of order one), from the static
 equilibrium, a fixed transient of 12 + 16 record periods. Every row must end with one of
 the statuses (README, *Statuses and structures*); how long the batch takes is the figure.
+The ``[integrate] max_steps_per_period`` cap of the given settings applies (default 16384):
+rows whose detection grid exceeds it are not integrated and end ``unconverged`` (README,
+*Configuration*); how many were capped is reported beside the time.
 """
 
 from __future__ import annotations
@@ -44,15 +47,18 @@ def extreme_table(n: int, seed: int = 0) -> pd.DataFrame:
 
 
 def run_extreme(n: int, integrate: Any, classify: Any, arch: str = "cpu", seed: int = 0) -> dict[str, Any]:
-    """Seconds (kernel and classification, excluding compilation) and statuses of ``n`` extreme-range
-    instances with ``integrate``'s detection settings and a 12 + 16-period fixed transient."""
+    """Wall seconds (kernel and classification, excluding compilation), statuses and the number of
+    rows over ``max_steps_per_period`` of ``n`` extreme-range instances with ``integrate``'s
+    detection settings and a 12 + 16-period fixed transient."""
     from dataclasses import replace
 
+    from wedgemc.engine.layout import grid_steps
     from wedgemc.simulation.engines import TaichiEnsembleEngine
     from wedgemc.simulation.ensemble import prepare_table
 
     settings = replace(integrate, transient_periods=EXTREME_PERIODS[0], record_periods=EXTREME_PERIODS[1])
     prepared = prepare_table(extreme_table(n, seed))
+    capped = int(settings.grid_capped(grid_steps(prepared, settings)).sum())
     engine = TaichiEnsembleEngine(settings, classify, arch=arch)
     engine.run(prepared.iloc[:2])  # compile (or load) outside the timing
     start = time.perf_counter()
@@ -63,4 +69,5 @@ def run_extreme(n: int, integrate: Any, classify: Any, arch: str = "cpu", seed: 
     return {"n": n, "periods": sum(EXTREME_PERIODS), "seconds": seconds,
             "rate": n * sum(EXTREME_PERIODS) / seconds if seconds > 0 else float("nan"),
             "statuses": {str(k): int(v) for k, v in statuses.items()},
+            "capped": capped, "max_steps_per_period": settings.max_steps_per_period,
             "valid_statuses": int(sum(v for k, v in statuses.items() if k in labels))}

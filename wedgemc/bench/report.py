@@ -248,7 +248,9 @@ def format_target_workloads(result: dict[str, Any]) -> list[str]:
     if extreme:
         statuses = ", ".join(f"{k} {v}" for k, v in extreme["statuses"].items())
         out.append(f"extreme-range set: {extreme['n']} instances x {extreme['periods']} periods in "
-                   f"{extreme['seconds']:.1f} s ({_rate(extreme['rate'])} ip/s); {statuses}")
+                   f"{extreme['seconds']:.1f} s wall ({_rate(extreme['rate'])} ip/s); {statuses}; "
+                   f"{extreme['capped']} over max_steps_per_period = {extreme['max_steps_per_period']} "
+                   f"(not integrated)")
     settling = result.get("settling") or {}
     if "omega8" in settling:
         o8 = settling["omega8"]

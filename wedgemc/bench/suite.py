@@ -51,7 +51,7 @@ STEPS_SWEEP = (128, 256, 1024)
 SWEEP_MAX = 10000
 #: Extreme-range instances (README, *Performance*): full run and ``--quick``.
 EXTREME_INSTANCES = 20000
-QUICK_EXTREME_INSTANCES = 100
+QUICK_EXTREME_INSTANCES = 2000  # cheap with the grid cap: ~3 s on 2 CPU cores
 #: Instances of the settling targets (Omega = 8, random mix, quickstart): full run and ``--quick``.
 SETTLING_SIZES = (500, 1000, 4096)
 QUICK_SETTLING_SIZES = (100, 200, 512)
@@ -426,7 +426,7 @@ def run_benchmark(arch: str = "cpu", sizes: Sequence[int] = DEFAULT_SIZES, perio
         each workload also runs the ``"auto"`` default on its smallest size).
     quick
         Small run: sizes 200 and 2000, 10 + 8 periods, 2-instance baseline subsets, no 1e6
-        run, 100 extreme-range instances and the settling targets on 100 / 200 / 512
+        run, 2000 extreme-range instances and the settling targets on 100 / 200 / 512
         instances (explicit non-default arguments are kept).
     progress
         Called with a line of text as the benchmark proceeds.
@@ -441,7 +441,7 @@ def run_benchmark(arch: str = "cpu", sizes: Sequence[int] = DEFAULT_SIZES, perio
     sweep
         ``steps_per_period`` values of the rate sweep on workload (a) (default 128, 256, 1024; empty: skip).
     extreme
-        Extreme-range instances (:mod:`wedgemc.bench.extreme`; default 20000, 100 if ``quick``; 0: skip).
+        Extreme-range instances (:mod:`wedgemc.bench.extreme`; default 20000, 2000 if ``quick``; 0: skip).
     settling
         Instances of the settling targets ``(omega8, random, quickstart)`` (:mod:`wedgemc.bench.settling`;
         default 500, 1000, 4096; 100, 200, 512 if ``quick``; 0 skips one).
