@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from wedgemc.reference.settling import (
     HISTORY_BLOCKS, NO_DECAY_BLOCKS, SETTLE_FRACTION, SettlingRule, SettlingTracker, confirmation_periods,
@@ -104,14 +104,32 @@ def test_spiral_into_period_one_settles_on_one_not_on_the_rotation():
     assert tracker.period == 1
 
 
-@given(seed=st.integers(0, 2**32 - 1))
-@settings(max_examples=40, deadline=None)
-def test_random_sequences_neither_settle_nor_decay(seed):
-    rng = np.random.default_rng(seed)
+def random_outcome(seed: int) -> tuple[SettlingTracker, object]:
     tracker = SettlingTracker(rule(max_periods=300))
-    assert feed(tracker, rng.uniform(-1, 1, (301, 4))) == -1
-    outcome = tracker.outcome()
-    assert not outcome.settled and not outcome.decaying and math.isnan(outcome.contraction)
+    assert feed(tracker, np.random.default_rng(seed).uniform(-1, 1, (301, 4))) == -1
+    return tracker, tracker.outcome()
+
+
+@given(seed=st.integers(0, 2**32 - 1))
+@example(seed=1957754)  # its last six block maxima at q = 6 fall 0.935 .. 0.517 by chance
+@settings(max_examples=40, deadline=None)
+def test_random_sequences_never_settle_and_decay_only_on_a_chance_falling_run(seed):
+    """The decay test sees only the last HISTORY_BLOCKS block maxima: independent random states
+    make them strictly falling (and geometric enough) now and then, about 1 in 1000 sequences
+    (next test); such a run is all a "decaying" verdict on random states may rest on."""
+    tracker, outcome = random_outcome(seed)
+    assert not outcome.settled
+    if outcome.decaying:
+        maxima = tracker.history[outcome.best_period]
+        assert np.all(np.diff(maxima) < 0.0) and math.isfinite(geometric_decay(maxima))
+    else:
+        assert math.isnan(outcome.contraction)
+
+
+def test_random_sequences_rarely_decay():
+    """Seeds 0 .. 499 (fixed, so the count is reproducible): 2 decay by chance (338, 489; the rate
+    is ~1e-3, 4 of seeds 0 .. 3999); a laxer decay test would show here as more."""
+    assert sum(random_outcome(seed)[1].decaying for seed in range(500)) <= 2
 
 
 def test_geometric_decay_rejects_stalls_and_rises():
