@@ -16,16 +16,23 @@ every refinement and at the segment's end (re-anchoring, so nothing accumulates)
 import taichi as ti
 
 from wedgemc.engine.closed_form import (
-    KIND_GAP, KIND_HOLD, KIND_JERK, KIND_SPEED, KIND_VELOCITY, Segment, make_segment, segment_state,
+    KIND_GAP, KIND_HOLD, KIND_JERK, KIND_SPEED, KIND_VELOCITY, Segment, event_function, make_segment,
+    segment_state,
 )
+from wedgemc.engine.certify import jump_level, provable_extent, segment_bound
 from wedgemc.engine.events import NO_ROOT, find_root, first_downward_crossing, next_cosine_crossing
+from wedgemc.engine.layout import JUMP_LEVELS, PROPAGATOR_BLOCK
 from wedgemc.engine.kernel_state import (
     ACC_STICK, ACC_STUCK, ACC_WORK_DOWN, ACC_WORK_UP, CB, END_IMPACT, END_NONE, END_RELEASE_DOWN, END_RELEASE_UP,
-    END_SEPARATION, END_ZERO_VELOCITY, FREE, I, PB,
+    END_SEPARATION, END_ZERO_VELOCITY, FREE, I, JB, PB,
     accel, acceleration, jerk_of, observe, phase, separation_of, separation_rate,
 )
 
 Propagator = ti.types.matrix(2, 5, ti.f64)
+Vec3 = ti.types.vector(3, ti.f64)
+#: Trial stretches of one grazing walk, at most, and its finest stretch (share of the step).
+GRAZING_TRIALS = 64
+GRAZING_FLOOR = 2.0 ** -20
 Vec2 = ti.types.vector(2, ti.f64)
 Vec4 = ti.types.vector(4, ti.f64)
 
@@ -47,6 +54,15 @@ class Scan:
     slope_eps_1: ti.f64  # round-off floor of each one's slope at the anchor
     slope_eps_2: ti.f64
     prop: ti.i32  # first column of its one-step propagator
+    jump: ti.i32  # first column of its jump propagators (certified detection)
+    certified: ti.i32  # certified detection: a step the bound cannot prove is walked (grazing)
+    jumps: ti.i32  # certified jumps allowed in this segment (certified detection, outside the window)
+    bound_1: ti.f64  # M >= max |d^3 F / d tau^3| of each event function over the rest of the period
+    bound_2: ti.f64
+    c_b: ti.f64  # the wedge dynamics (FREE), for the gap's curvature at a grid point
+    k_b: ti.f64
+    b_b: ti.f64
+    q_b: ti.f64
 
 
 @ti.dataclass
@@ -148,21 +164,36 @@ def start_scan(sc: ti.template(), st: ti.template(), inst: ti.template(), consts
 
 @ti.func
 def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Propagator, prev: ti.template(),
-              k: ti.i32, window: ti.i32, extremes: ti.types.ndarray(), i: ti.i32) -> ti.i32:
+              k: ti.i32, window: ti.i32, extremes: ti.types.ndarray(), consts: ti.types.ndarray(),
+              i: ti.i32) -> ti.i32:
     """Advance ``prev`` by whole steps with the propagators alone while no event function can
     have crossed zero; returns the new grid index. The general step then redoes the step that
     holds a candidate (and the last one, to T exactly). In the window a FREE step also feeds
     the bolster extremes from grid values, and a step where the velocity or the jerk changes
     sign stops the fast scan (the general step locates that extremum); STICK in the window
-    always takes the general step (friction work)."""
+    always takes the general step (friction work).
+
+    With certified detection (``sc.jumps``) each point first tries to cross ``2^m`` steps at
+    once where the Taylor bound proves every event function free of a crossing
+    (:func:`try_jump`); the steps it cannot prove are taken one by one as before."""
+    hint = JUMP_LEVELS
     if sc.free != 0:
         while k < inst.n_steps:
+            if sc.jumps != 0:
+                level = try_jump(sc, inst, prev, k, hint, consts, i)
+                if level > 0:
+                    k += 1 << level
+                    hint = level + 1
+                    continue
+                hint = 1
             pa = propagate(m_a, prev.xa, prev.va, prev.cos, prev.sin)
             pb = propagate(m_b, prev.xb, prev.vb, prev.cos, prev.sin)
             f1 = pa[0] - pb[0]
             d1 = pa[1] - pb[1]
             if candidate(f1, prev.d1, d1):
                 break
+            if sc.certified != 0 and not single_step_proven(sc, prev, inst.h):
+                break  # the general step walks it (grazing_walk)
             rot = rotate(inst, prev.cos, prev.sin)
             if window != 0:
                 aa = accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
@@ -183,6 +214,13 @@ def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Prop
             k += 1
     else:
         while k < inst.n_steps:
+            if sc.jumps != 0:
+                level = try_jump(sc, inst, prev, k, hint, consts, i)
+                if level > 0:
+                    k += 1 << level
+                    hint = level + 1
+                    continue
+                hint = 1
             pa = propagate(m_a, prev.xa, prev.va, prev.cos, prev.sin)
             rot = rotate(inst, prev.cos, prev.sin)
             aa = accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
@@ -199,6 +237,112 @@ def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Prop
             prev.d2 = f[3]
             k += 1
     return k
+
+
+@ti.func
+def gap_curvature(sc: ti.template(), p: ti.template()) -> ti.f64:
+    """``z''`` at a FREE scan point."""
+    return (accel(sc.c, sc.k, sc.b, sc.q, p.xa, p.va, p.cos)
+            - accel(sc.c_b, sc.k_b, sc.b_b, sc.q_b, p.xb, p.vb, p.cos))
+
+
+@ti.func
+def single_step_proven(sc: ti.template(), p: ti.template(), h: ti.f64) -> ti.i32:
+    """FREE, certified: the Taylor bound proves the next grid step free of an impact."""
+    return provable_extent(p.f1, p.d1, gap_curvature(sc, p), sc.bound_1, 0.0, h)
+
+
+@ti.func
+def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
+                 nxt: ti.template(), threshold: ti.f64) -> ti.f64:
+    """FREE, certified: the first impact in a grid step whose end values show no candidate
+    but which the Taylor bound cannot prove free (a grazing dip of the gap that the grid
+    would step over); NO_ROOT if none.
+
+    Walks the step left to right: a stretch the bound proves is crossed (the trial width
+    doubles), else the closed form at its end decides (a sign change or an interior
+    minimum is located by :func:`first_downward_crossing`) or the width halves. Below
+    ``2^-MAX_HALVINGS`` of the step the end values decide, as on the grid.
+    """
+    a = prev.tau
+    fa = prev.f1
+    da = prev.d1
+    ca = gap_curvature(sc, prev)
+    width = nxt.tau - prev.tau
+    floor = width * GRAZING_FLOOR
+    root = NO_ROOT
+    n = 0
+    while a < nxt.tau and n < GRAZING_TRIALS:
+        n += 1
+        b = ti.min(a + width, nxt.tau)
+        proven = provable_extent(fa, da, ca, sc.bound_1, threshold, b - a)
+        value = Vec3(nxt.f1, nxt.d1, 0.0)
+        if b < nxt.tau:
+            value = event_function(KIND_GAP, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq, b)
+        if not proven and candidate(value[0], da, value[1]):
+            root = first_downward_crossing(KIND_GAP, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq,
+                                           a, b, fa, value[0], da, value[1], threshold, 1)
+            if root != NO_ROOT:
+                break
+        if proven or candidate(value[0], da, value[1]) or b - a <= floor:
+            a = b
+            fa = value[0]
+            da = value[1]
+            ca = value[2]
+            if proven:
+                width *= 2.0
+        else:
+            width *= 0.5
+    return root
+
+
+@ti.func
+def try_jump(sc: ti.template(), inst: ti.template(), prev: ti.template(), k: ti.i32, hint: ti.i32,
+             consts: ti.types.ndarray(), i: ti.i32) -> ti.i32:
+    """Cross ``2^m`` grid steps from ``prev`` (at grid point ``k - 1``) if the Taylor bound
+    proves them free of every event (README, *Certified event detection*); returns ``m``
+    (0: no jump, ``prev`` unchanged). The landing point stays below the period's last grid
+    point (the general step ends the period at T exactly); ``hint`` caps the first level
+    tried (one above the last jump's)."""
+    top = 0
+    while top < ti.min(hint, JUMP_LEVELS) and (2 << top) <= inst.n_steps - k:
+        top += 1
+    level = 0
+    if top > 0:
+        aa = accel(sc.c, sc.k, sc.b, sc.q, prev.xa, prev.va, prev.cos)
+        if sc.free != 0:
+            ab = accel(sc.c_b, sc.k_b, sc.b_b, sc.q_b, prev.xb, prev.vb, prev.cos)
+            level = jump_level(prev.f1, prev.d1, aa - ab, sc.bound_1, 0.0, inst.h, top)
+        else:
+            ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, prev.sin, prev.va, aa)
+            level = jump_level(prev.f1, prev.d1, sc.fdir * ja, sc.bound_1, 0.0, inst.h, top)
+            if level > 0:
+                hold_curvature = -(inst.gx * aa + inst.gy * ja - inst.gq * inst.omega * inst.omega * prev.cos)
+                level = jump_level(prev.f2, prev.d2, hold_curvature, sc.bound_2, 0.0, inst.h, level)
+    if level > 0:
+        offset = (level - 1) * ti.static(len(PROPAGATOR_BLOCK))
+        jump_a = load_propagator(consts, i, sc.jump + offset)
+        pa = propagate(jump_a, prev.xa, prev.va, prev.cos, prev.sin)
+        if sc.free != 0:
+            jump_b = load_propagator(consts, i, JB["wedge"] + offset)
+            pb = propagate(jump_b, prev.xb, prev.vb, prev.cos, prev.sin)
+            prev.xb = pb[0]
+            prev.vb = pb[1]
+        cj = consts[i, I["jump_cos_1"] + 2 * (level - 1)]
+        sj = consts[i, I["jump_sin_1"] + 2 * (level - 1)]
+        cos_next = prev.cos * cj - prev.sin * sj
+        sin_next = prev.sin * cj + prev.cos * sj
+        prev.xa = pa[0]
+        prev.va = pa[1]
+        prev.cos = cos_next
+        prev.sin = sin_next
+        aa = accel(sc.c, sc.k, sc.b, sc.q, prev.xa, prev.va, prev.cos)
+        f = event_values(sc, inst, prev.xa, prev.va, aa, prev.xb, prev.vb, prev.cos, prev.sin)
+        prev.f1 = f[0]
+        prev.d1 = f[1]
+        prev.f2 = f[2]
+        prev.d2 = f[3]
+    return level
 
 
 @ti.func
@@ -353,10 +497,16 @@ def scan_of(st: ti.template(), consts: ti.types.ndarray(), i: ti.i32) -> Scan:
         if st.direction < 0:
             base = CB["down"]
             prop = PB["down"]
+    jump = JB["bolster"]
+    if not free:
+        jump = JB["up"]
+        if st.direction < 0:
+            jump = JB["down"]
     sc = Scan(free=ti.cast(free, ti.i32), fdir=ti.cast(st.direction, ti.f64), c=consts[i, base],
               k=consts[i, base + 1], b=consts[i, base + 2], q=consts[i, base + 3], kind_1=KIND_GAP,
               eps_1=consts[i, I["eps_z"]], eps_2=consts[i, I["eps_g"]], slope_eps_1=consts[i, I["eps_v"]],
-              slope_eps_2=consts[i, I["eps_j"]], prop=prop)
+              slope_eps_2=consts[i, I["eps_j"]], prop=prop, jump=jump, c_b=consts[i, CB["wedge"]],
+              k_b=consts[i, CB["wedge"] + 1], b_b=consts[i, CB["wedge"] + 2], q_b=consts[i, CB["wedge"] + 3])
     if not free:
         sc.kind_1 = KIND_SPEED
         sc.eps_1 = consts[i, I["eps_v"]]
@@ -378,6 +528,14 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
                          consts[i, CB["wedge"] + 3], inst.omega, phase_now, st.x2, st.y2)
     m_a = load_propagator(consts, i, sc.prop)
     m_b = load_propagator(consts, i, PB["wedge"])
+    if consts[i, I["certified"]] != 0.0:
+        sc.certified = 1
+        sc.bound_1 = segment_bound(sc.kind_1, seg_a, seg_b, inst.gx, inst.gy, inst.gq, inst.T - s)
+        if sc.free == 0:
+            sc.bound_2 = segment_bound(KIND_HOLD, seg_a, seg_b, inst.gx, inst.gy, inst.gq, inst.T - s)
+        # Outside the record window nothing but the events is taken on the grid, so proven
+        # stretches can be jumped; the window's statistics still walk every step.
+        sc.jumps = ti.cast(window == 0, ti.i32)
     prev = start_scan(sc, st, inst, consts, i, phase_now)
     k = ti.cast(ti.floor(s / inst.h), ti.i32) + 1
     what = END_NONE
@@ -386,7 +544,7 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
     while True:
         if first_step == 0 and (sc.free != 0 or window == 0):
             k_start = k
-            k = fast_scan(sc, inst, m_a, m_b, prev, k, window, extremes, i)
+            k = fast_scan(sc, inst, m_a, m_b, prev, k, window, extremes, consts, i)
             if k > k_start:
                 prev.tau = (k - 1) * inst.h - s
         # Next grid point (local time in the period), the last one is T exactly.
@@ -398,6 +556,15 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
             continue
         nxt = next_point(sc, inst, seg_a, seg_b, m_a, m_b, prev, first_step, s, s_next)
         found = locate_event(sc, inst, seg_a, seg_b, prev, nxt, first_step)
+        if found[0] == NO_ROOT and sc.certified != 0 and sc.free != 0:
+            threshold = 0.0
+            if first_step != 0:
+                threshold = -sc.eps_1
+            if not provable_extent(prev.f1, prev.d1, gap_curvature(sc, prev), sc.bound_1, threshold,
+                                   nxt.tau - prev.tau):
+                grazing = grazing_walk(sc, inst, seg_a, seg_b, prev, nxt, threshold)
+                if grazing != NO_ROOT:
+                    found = Vec2(grazing, END_IMPACT)
         root = found[0]
         if window != 0:
             end = end_of_step(sc, inst, seg_a, nxt, root, phase_now)

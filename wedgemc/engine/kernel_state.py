@@ -46,6 +46,7 @@ END_INITIAL = 6  # the run's first transition: the initial state is read
 I = L.INDEX
 CB = L.COEFFICIENT_BASE
 PB = L.PROPAGATOR_BASE
+JB = L.JUMP_BASE
 
 
 @ti.dataclass

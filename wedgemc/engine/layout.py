@@ -28,18 +28,26 @@ COEFFICIENT_BLOCK = ("c", "k", "b", "Q")
 #: Per-dynamics propagator block over one detection step h, acting on (x, v) at a grid point
 #: with forcing phase phi there: [x', v'] = Phi [x, v] + Gamma [cos phi, sin phi] + kappa.
 PROPAGATOR_BLOCK = ("Pxx", "Pxv", "Pvx", "Pvv", "Gxc", "Gxs", "Gvc", "Gvs", "Kx", "Kv")
+#: Certified jumps: propagators over ``2^m`` detection steps, ``m = 1 .. JUMP_LEVELS`` (README,
+#: *Certified event detection*), so a proven event-free stretch is crossed without a
+#: transcendental call; 2^10 steps cover a whole period at ``steps_per_period <= 1024``.
+JUMP_LEVELS = 10
 
 SCALARS = (
     "I11", "I12", "I21", "I22", "sep_x", "sep_y", "sep_0", "sep_q", "normal_up", "normal_down",
     "self_locking", "eps_z", "eps_v", "eps_g", "eps_j", "bound", "Omega", "T", "h", "n_steps", "base_phase",
     "tol_v", "friction_factor", "m1", "m2", "sin_theta", "t0", "x1_0", "y1_0", "x2_0", "y2_0",
-    "initial_mode", "cos_step", "sin_step", "contact_tol",
+    "initial_mode", "cos_step", "sin_step", "contact_tol", "certified",
 )
+#: cos and sin of the forcing phase advance over each jump level.
+JUMP_ROTATION = tuple(f"jump_{trig}_{m}" for m in range(1, JUMP_LEVELS + 1) for trig in ("cos", "sin"))
 
 COLUMNS: tuple[str, ...] = (
     tuple(f"{d}_{name}" for d in DYNAMICS for name in COEFFICIENT_BLOCK)
     + SCALARS
     + tuple(f"{d}_{name}" for d in DYNAMICS for name in PROPAGATOR_BLOCK)
+    + JUMP_ROTATION
+    + tuple(f"{d}_jump{m}_{name}" for d in DYNAMICS for m in range(1, JUMP_LEVELS + 1) for name in PROPAGATOR_BLOCK)
 )
 INDEX: dict[str, int] = {name: i for i, name in enumerate(COLUMNS)}
 N_COLUMNS = len(COLUMNS)
@@ -47,6 +55,8 @@ N_COLUMNS = len(COLUMNS)
 #: Start of each dynamics' coefficient block and propagator block.
 COEFFICIENT_BASE = {d: INDEX[f"{d}_c"] for d in DYNAMICS}
 PROPAGATOR_BASE = {d: INDEX[f"{d}_Pxx"] for d in DYNAMICS}
+#: Start of each dynamics' jump propagators (level m at ``JUMP_BASE[d] + (m - 1) * len(PROPAGATOR_BLOCK)``).
+JUMP_BASE = {d: INDEX[f"{d}_jump1_Pxx"] for d in DYNAMICS}
 
 #: Codes of ``[initial] mode``.
 INITIAL_MODE_CODES = {"auto": 0, "free": 1, "stick": 2}
@@ -104,10 +114,18 @@ def pack_instances(prepared: pd.DataFrame, settings: IntegrateSettings,
     put("initial_mode", INITIAL_MODE_CODES[initial_mode])
     put("cos_step", np.cos(omega * h))
     put("sin_step", np.sin(omega * h))
+    put("certified", 1.0 if settings.detection == "certified" else 0.0)
+    for m in range(1, JUMP_LEVELS + 1):
+        put(f"jump_cos_{m}", np.cos(omega * h * 2 ** m))
+        put(f"jump_sin_{m}", np.sin(omega * h * 2 ** m))
     for d in DYNAMICS:
-        block = one_step_propagator(table[f"{d}_c"], table[f"{d}_k"], table[f"{d}_b"], table[f"{d}_Q"], omega, h)
-        for name, values in zip(PROPAGATOR_BLOCK, block):
+        coefficients = (table[f"{d}_c"], table[f"{d}_k"], table[f"{d}_b"], table[f"{d}_Q"], omega)
+        for name, values in zip(PROPAGATOR_BLOCK, one_step_propagator(*coefficients, h)):
             put(f"{d}_{name}", values)
+        for m in range(1, JUMP_LEVELS + 1):
+            # Each level from the closed form directly (not by squaring), so no round-off compounds.
+            for name, values in zip(PROPAGATOR_BLOCK, one_step_propagator(*coefficients, h * 2 ** m)):
+                put(f"{d}_jump{m}_{name}", values)
     return out
 
 

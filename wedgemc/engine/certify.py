@@ -1,0 +1,134 @@
+"""Taichi device functions: certified jumps over the detection grid (README, *Certified event detection*).
+
+Between events every event function ``F`` (gap, speed, hold) is a fixed combination of a
+segment's closed-form terms, so ``M >= max |F'''|`` over the rest of the period follows
+from the term magnitudes (:func:`segment_bound`, the bounds of
+:mod:`wedgemc.reference.certify` at ``t_lo = 0``). From a grid point with value, slope and
+curvature ``F0, F1, F2``, Taylor's theorem with the Lagrange remainder gives
+``F(s) >= L(s) = F0 + F1 s + F2 s^2/2 - M s^3/6``; while ``L`` stays above the event
+threshold no event can lie in ``[0, s]``. The scan then crosses ``2^m`` grid steps at once
+with the precomputed jump propagators (:data:`wedgemc.engine.layout.JUMP_LEVELS`), so a
+proven stretch costs one matrix-vector product instead of ``2^m`` steps and no
+transcendental call; where no jump can be proven the grid step decides as before. Every
+landing point is a grid point, so the events found are the grid's own.
+"""
+
+
+import taichi as ti
+
+from wedgemc.engine.closed_form import KIND_GAP, KIND_HOLD, Segment
+
+#: Relative inflation of every derivative bound: covers round-off in the bound itself
+#: (as ``wedgemc.reference.certify.BOUND_MARGIN``).
+BOUND_MARGIN = 1e-6
+
+
+@ti.func
+def hypot(a: ti.f64, b: ti.f64) -> ti.f64:
+    """``sqrt(a^2 + b^2)`` without overflow (Taichi has no hypot)."""
+    m = ti.max(ti.abs(a), ti.abs(b))
+    result = 0.0
+    if m > 0.0:
+        result = m * ti.sqrt((a / m) ** 2 + (b / m) ** 2)
+    return result
+
+
+@ti.func
+def homogeneous_bound(lam: ti.f64, disc: ti.f64, root: ti.f64, p: ti.f64, q: ti.f64, t_hi: ti.f64) -> ti.f64:
+    """``max |e^{-lam tau} (p C + q S)|`` on ``[0, t_hi]`` (``reference.certify.homogeneous_bound`` at 0)."""
+    ap = ti.abs(p)
+    aq = ti.abs(q)
+    result = 0.0
+    if disc < 0.0:
+        robust = ap + aq * ti.min(t_hi, 1.0 / root)
+        result = ti.min(robust, hypot(p, q / root))
+    elif disc > 0.0:
+        robust = ap + aq * ti.min(t_hi, 0.5 / root)
+        modal = 0.5 * (ti.abs(p + q / root) + ti.abs(p - q / root))
+        result = ti.min(robust, modal)
+    else:
+        result = ap + aq * t_hi
+    return result
+
+
+@ti.func
+def harmonic_bound(P: ti.f64, R: ti.f64, G: ti.f64, H: ti.f64, om: ti.f64, order: ti.template(),
+                   t_hi: ti.f64) -> ti.f64:
+    """``max |d^n/dtau^n [(P + tau G) cos + (R + tau H) sin]|`` on ``[0, t_hi]``."""
+    power = 1.0
+    lower = 0.0  # order * om^(order - 1)
+    for _ in ti.static(range(order)):
+        lower = lower * om + power
+        power *= om
+    return hypot(P, R) * power + hypot(G, H) * (t_hi * power + lower)
+
+
+@ti.func
+def next_derivative(p: ti.f64, q: ti.f64, lam: ti.f64, k: ti.f64) -> ti.types.vector(2, ti.f64):
+    """Homogeneous ``(p, q)`` of ``u^(n+1)`` from those of ``u^(n)``."""
+    u_next = q - lam * p
+    return ti.Vector([u_next, -(lam * u_next + k * p)])
+
+
+@ti.func
+def segment_bound(kind: ti.i32, seg_a: Segment, seg_b: Segment, gx: ti.f64, gy: ti.f64, gq: ti.f64,
+                  t_hi: ti.f64) -> ti.f64:
+    """``M >= max |F'''|`` on ``[0, t_hi]`` of the gap (FREE), the speed or the hold (STICK)
+    (``GapFunction.bound``, ``StickFunctions.bound_*`` of the reference), inflated by
+    :data:`BOUND_MARGIN`."""
+    third = next_derivative(seg_a.p2, seg_a.q2, seg_a.lam, seg_a.k)
+    result = 0.0
+    if kind == KIND_GAP:
+        third_b = next_derivative(seg_b.p2, seg_b.q2, seg_b.lam, seg_b.k)
+        result = (homogeneous_bound(seg_a.lam, seg_a.disc, seg_a.root, third[0], third[1], t_hi)
+                  + homogeneous_bound(seg_b.lam, seg_b.disc, seg_b.root, third_b[0], third_b[1], t_hi)
+                  + harmonic_bound(seg_a.Ph - seg_b.Ph, seg_a.Rh - seg_b.Rh, seg_a.G - seg_b.G, seg_a.H - seg_b.H,
+                                   seg_a.om, 3, t_hi))
+    else:
+        fourth = next_derivative(third[0], third[1], seg_a.lam, seg_a.k)
+        if kind == KIND_HOLD:
+            result = (homogeneous_bound(seg_a.lam, seg_a.disc, seg_a.root, gx * third[0] + gy * fourth[0],
+                                        gx * third[1] + gy * fourth[1], t_hi)
+                      + ti.abs(gx) * harmonic_bound(seg_a.Ph, seg_a.Rh, seg_a.G, seg_a.H, seg_a.om, 3, t_hi)
+                      + ti.abs(gy) * harmonic_bound(seg_a.Ph, seg_a.Rh, seg_a.G, seg_a.H, seg_a.om, 4, t_hi)
+                      + ti.abs(gq) * seg_a.om ** 3)
+        else:  # KIND_SPEED
+            result = (homogeneous_bound(seg_a.lam, seg_a.disc, seg_a.root, fourth[0], fourth[1], t_hi)
+                      + harmonic_bound(seg_a.Ph, seg_a.Rh, seg_a.G, seg_a.H, seg_a.om, 4, t_hi))
+    return result * (1.0 + BOUND_MARGIN)
+
+
+@ti.func
+def taylor_floor(F0: ti.f64, F1: ti.f64, F2: ti.f64, M: ti.f64, s: ti.f64) -> ti.f64:
+    """``L(s)``: the Lagrange lower bound of ``F`` at ``s`` from the point's F, F', F''."""
+    return F0 + s * (F1 + s * (0.5 * F2 - s * M / 6.0))
+
+
+@ti.func
+def provable_extent(F0: ti.f64, F1: ti.f64, F2: ti.f64, M: ti.f64, threshold: ti.f64, s: ti.f64) -> ti.i32:
+    """Whether ``L > threshold`` on all of ``[0, s]``.
+
+    ``L`` is a cubic with a negative leading coefficient: on ``[0, inf)`` it falls to its
+    local minimum ``x_min`` (the smaller root of ``L'``), rises to the local maximum and then
+    falls for good, so ``L > threshold`` on ``[0, s]`` iff it holds at 0, at ``s`` and, when
+    ``0 < x_min < s``, at ``x_min``.
+    """
+    ok = F0 > threshold and taylor_floor(F0, F1, F2, M, s) > threshold
+    if ok:
+        d = F2 * F2 + 2.0 * M * F1
+        if d >= 0.0:
+            x_min = (F2 - ti.sqrt(d)) / M
+            if 0.0 < x_min and x_min < s and not taylor_floor(F0, F1, F2, M, x_min) > threshold:
+                ok = False
+    return ok
+
+
+@ti.func
+def jump_level(F0: ti.f64, F1: ti.f64, F2: ti.f64, M: ti.f64, threshold: ti.f64, h: ti.f64,
+               top: ti.i32) -> ti.i32:
+    """The largest ``m <= top`` such that ``2^m`` grid steps are proven free of the event
+    (0: not even two steps)."""
+    m = top
+    while m > 0 and not provable_extent(F0, F1, F2, M, threshold, h * (1 << m)):
+        m -= 1
+    return m
