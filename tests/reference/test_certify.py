@@ -13,7 +13,7 @@ from wedgemc.model.coefficients import Coefficients, Dynamics
 from wedgemc.model.initial import InitialState
 from wedgemc.model.params import Parameters
 from wedgemc.model.segments import Segment
-from wedgemc.reference.certify import certified_step, first_crossing, refine_root
+from wedgemc.reference.certify import certified_step, first_crossing, provable_extent, refine_root
 from wedgemc.reference.event_functions import EvaluationCounter, GapFunction, StickFunctions
 from wedgemc.reference.integrator import integrate_reference
 from wedgemc.reference.roots import first_downward_crossing
@@ -107,6 +107,23 @@ def test_certified_step_keeps_the_cubic_above_the_threshold(F0, F1, F2, M, h):
     if s < h:  # the step is the largest: just beyond it the cubic reaches zero
         beyond = s * (1 + 1e-6) + 1e-12
         assert F0 + F1 * beyond + 0.5 * F2 * beyond ** 2 - M * beyond ** 3 / 6.0 <= 1e-6 * (1 + F0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-1.0, 10.0), st.floats(-10.0, 10.0), st.floats(-100.0, 100.0), st.floats(0.0, 1e3),
+       st.floats(1e-3, 5.0))
+@example(F0=1.0, F1=-3.0, F2=2.0, M=2.2250738585072014e-308, h=3.0)
+@example(F0=1.0, F1=-3.0, F2=2.0, M=0.0, h=3.0)
+def test_provable_extent_is_sound_and_agrees_with_certified_step(F0, F1, F2, M, h):
+    """A stretch is proven only if the cubic stays above the threshold on all of it, and
+    every stretch inside the certified step is proven (the two forms of one bound)."""
+    r = np.linspace(0.0, h, 2001)
+    cubic = F0 + F1 * r + 0.5 * F2 * r ** 2 - M * r ** 3 / 6.0
+    if provable_extent(F0, F1, F2, M, 0.0, h):
+        assert np.all(cubic > -1e-9 * (1.0 + abs(F0)))
+    s = certified_step(F0, F1, F2, M, h, 0.0)
+    if s > 0.0:
+        assert provable_extent(F0, F1, F2, M, 0.0, s * (1.0 - 1e-9))
 
 
 def test_refine_root_reaches_round_off_in_few_evaluations():

@@ -19,7 +19,9 @@ from wedgemc.engine.closed_form import (
     KIND_GAP, KIND_HOLD, KIND_JERK, KIND_SPEED, KIND_VELOCITY, Segment, event_function, make_segment,
     segment_state,
 )
-from wedgemc.engine.certify import jump_level, provable_extent, segment_bound
+from wedgemc.engine.certify import (
+    bolster_bounds, jump_level, provable_extent, segment_bound, sign_kept_level, step_proven,
+)
 from wedgemc.engine.events import NO_ROOT, find_root, first_downward_crossing, next_cosine_crossing
 from wedgemc.engine.layout import JUMP_LEVELS, PROPAGATOR_BLOCK
 from wedgemc.engine.kernel_state import (
@@ -59,6 +61,9 @@ class Scan:
     jumps: ti.i32  # certified jumps allowed in this segment (certified detection, outside the window)
     bound_1: ti.f64  # M >= max |d^3 F / d tau^3| of each event function over the rest of the period
     bound_2: ti.f64
+    window: ti.i32  # in the record window: a FREE jump must also keep v1 and the jerk's signs
+    bound_v: ti.f64  # M >= max |x1^(4)| and max |x1^(6)| (the window's extremes)
+    bound_j: ti.f64
     c_b: ti.f64  # the wedge dynamics (FREE), for the gap's curvature at a grid point
     k_b: ti.f64
     b_b: ti.f64
@@ -180,7 +185,7 @@ def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Prop
     if sc.free != 0:
         while k < inst.n_steps:
             if sc.jumps != 0:
-                level = try_jump(sc, inst, prev, k, hint, consts, i)
+                level = try_jump(sc, inst, prev, k, hint, consts, extremes, i)
                 if level > 0:
                     k += 1 << level
                     hint = level + 1
@@ -192,9 +197,13 @@ def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Prop
             d1 = pa[1] - pb[1]
             if candidate(f1, prev.d1, d1):
                 break
-            if sc.certified != 0 and not single_step_proven(sc, prev, inst.h):
-                break  # the general step walks it (grazing_walk)
             rot = rotate(inst, prev.cos, prev.sin)
+            if sc.certified != 0:
+                c_next = (accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
+                          - accel(sc.c_b, sc.k_b, sc.b_b, sc.q_b, pb[0], pb[1], rot[0]))
+                if not step_proven(prev.f1, prev.d1, gap_curvature(sc, prev), f1, d1, c_next, sc.bound_1, 0.0,
+                                   inst.h):
+                    break  # the general step walks it (grazing_walk)
             if window != 0:
                 aa = accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
                 ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, rot[1], pa[1], aa)
@@ -215,7 +224,7 @@ def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Prop
     else:
         while k < inst.n_steps:
             if sc.jumps != 0:
-                level = try_jump(sc, inst, prev, k, hint, consts, i)
+                level = try_jump(sc, inst, prev, k, hint, consts, extremes, i)
                 if level > 0:
                     k += 1 << level
                     hint = level + 1
@@ -244,12 +253,6 @@ def gap_curvature(sc: ti.template(), p: ti.template()) -> ti.f64:
     """``z''`` at a FREE scan point."""
     return (accel(sc.c, sc.k, sc.b, sc.q, p.xa, p.va, p.cos)
             - accel(sc.c_b, sc.k_b, sc.b_b, sc.q_b, p.xb, p.vb, p.cos))
-
-
-@ti.func
-def single_step_proven(sc: ti.template(), p: ti.template(), h: ti.f64) -> ti.i32:
-    """FREE, certified: the Taylor bound proves the next grid step free of an impact."""
-    return provable_extent(p.f1, p.d1, gap_curvature(sc, p), sc.bound_1, 0.0, h)
 
 
 @ti.func
@@ -298,7 +301,7 @@ def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
 
 @ti.func
 def try_jump(sc: ti.template(), inst: ti.template(), prev: ti.template(), k: ti.i32, hint: ti.i32,
-             consts: ti.types.ndarray(), i: ti.i32) -> ti.i32:
+             consts: ti.types.ndarray(), extremes: ti.types.ndarray(), i: ti.i32) -> ti.i32:
     """Cross ``2^m`` grid steps from ``prev`` (at grid point ``k - 1``) if the Taylor bound
     proves them free of every event (README, *Certified event detection*); returns ``m``
     (0: no jump, ``prev`` unchanged). The landing point stays below the period's last grid
@@ -313,6 +316,13 @@ def try_jump(sc: ti.template(), inst: ti.template(), prev: ti.template(), k: ti.
         if sc.free != 0:
             ab = accel(sc.c_b, sc.k_b, sc.b_b, sc.q_b, prev.xb, prev.vb, prev.cos)
             level = jump_level(prev.f1, prev.d1, aa - ab, sc.bound_1, 0.0, inst.h, top)
+            if level > 0 and sc.window != 0:
+                ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, prev.sin, prev.va, aa)
+                om2 = inst.omega * inst.omega
+                snap = -sc.q * om2 * prev.cos - sc.c * ja - sc.k * aa
+                crackle = sc.q * om2 * inst.omega * prev.sin - sc.c * snap - sc.k * ja
+                level = sign_kept_level(prev.va, aa, ja, sc.bound_v, inst.h, level)
+                level = sign_kept_level(ja, snap, crackle, sc.bound_j, inst.h, level)
         else:
             ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, prev.sin, prev.va, aa)
             level = jump_level(prev.f1, prev.d1, sc.fdir * ja, sc.bound_1, 0.0, inst.h, top)
@@ -337,6 +347,11 @@ def try_jump(sc: ti.template(), inst: ti.template(), prev: ti.template(), k: ti.
         prev.cos = cos_next
         prev.sin = sin_next
         aa = accel(sc.c, sc.k, sc.b, sc.q, prev.xa, prev.va, prev.cos)
+        if sc.window != 0:
+            # x1 and a1 are monotone over the jump: the landing point carries their extremes.
+            observe(extremes, i, prev.xa, prev.xa, aa, aa)
+            prev.aa = aa
+            prev.ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, prev.sin, prev.va, aa)
         f = event_values(sc, inst, prev.xa, prev.va, aa, prev.xb, prev.vb, prev.cos, prev.sin)
         prev.f1 = f[0]
         prev.d1 = f[1]
@@ -533,9 +548,15 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
         sc.bound_1 = segment_bound(sc.kind_1, seg_a, seg_b, inst.gx, inst.gy, inst.gq, inst.T - s)
         if sc.free == 0:
             sc.bound_2 = segment_bound(KIND_HOLD, seg_a, seg_b, inst.gx, inst.gy, inst.gq, inst.T - s)
-        # Outside the record window nothing but the events is taken on the grid, so proven
-        # stretches can be jumped; the window's statistics still walk every step.
-        sc.jumps = ti.cast(window == 0, ti.i32)
+        # Jumps everywhere but in a STICK window (friction work is integrated step by step);
+        # in a FREE window a jump must also keep the signs of v1 and its jerk, so that the
+        # bolster's extremes lie at the landing points (README, *Certified event detection*).
+        sc.jumps = ti.cast(window == 0 or sc.free != 0, ti.i32)
+        if window != 0 and sc.free != 0:
+            sc.window = 1
+            bounds = bolster_bounds(seg_a, inst.T - s)
+            sc.bound_v = bounds[0]
+            sc.bound_j = bounds[1]
     prev = start_scan(sc, st, inst, consts, i, phase_now)
     k = ti.cast(ti.floor(s / inst.h), ti.i32) + 1
     what = END_NONE
@@ -560,8 +581,8 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
             threshold = 0.0
             if first_step != 0:
                 threshold = -sc.eps_1
-            if not provable_extent(prev.f1, prev.d1, gap_curvature(sc, prev), sc.bound_1, threshold,
-                                   nxt.tau - prev.tau):
+            if not step_proven(prev.f1, prev.d1, gap_curvature(sc, prev), nxt.f1, nxt.d1, gap_curvature(sc, nxt),
+                               sc.bound_1, threshold, nxt.tau - prev.tau):
                 grazing = grazing_walk(sc, inst, seg_a, seg_b, prev, nxt, threshold)
                 if grazing != NO_ROOT:
                     found = Vec2(grazing, END_IMPACT)

@@ -115,11 +115,35 @@ def provable_extent(F0: ti.f64, F1: ti.f64, F2: ti.f64, M: ti.f64, threshold: ti
     """
     ok = F0 > threshold and taylor_floor(F0, F1, F2, M, s) > threshold
     if ok:
-        d = F2 * F2 + 2.0 * M * F1
-        if d >= 0.0:
-            x_min = (F2 - ti.sqrt(d)) / M
-            if 0.0 < x_min and x_min < s and not taylor_floor(F0, F1, F2, M, x_min) > threshold:
-                ok = False
+        x_min = -1.0  # the smaller root of L'(x) = F1 + F2 x - (M/2) x^2, if any
+        if M > 0.0:
+            d = F2 * F2 + 2.0 * M * F1
+            if d >= 0.0:
+                w = ti.sqrt(d)
+                q = -0.5 * (F2 + w)
+                if F2 < 0.0:
+                    q = -0.5 * (F2 - w)  # cancellation-free (reference.certify.certified_step)
+                x_min = 0.0
+                if q != 0.0:
+                    x_min = ti.min(-2.0 * q / M, F1 / q)
+        elif F2 > 0.0:
+            x_min = -F1 / F2
+        if 0.0 < x_min and x_min < s and not taylor_floor(F0, F1, F2, M, x_min) > threshold:
+            ok = False
+    return ok
+
+
+@ti.func
+def step_proven(F0: ti.f64, D0: ti.f64, C0: ti.f64, F1: ti.f64, D1: ti.f64, C1: ti.f64, M: ti.f64,
+                threshold: ti.f64, h: ti.f64) -> ti.i32:
+    """Whether one step of length ``h`` is proven free of the event from the values, slopes
+    and curvatures at both ends: the bound forward from the left end over the whole step, or
+    forward over ``q h`` and backward from the right end (``G(u) = F(b - u)``) over the rest,
+    for ``q`` = 1/4, 1/2, 3/4 (``reference.certify.step_proven``)."""
+    ok = provable_extent(F0, D0, C0, M, threshold, h)
+    for q in ti.static([0.5, 0.25, 0.75]):
+        if not ok and provable_extent(F0, D0, C0, M, threshold, q * h):
+            ok = provable_extent(F1, -D1, C1, M, threshold, (1.0 - q) * h)
     return ok
 
 
@@ -132,3 +156,30 @@ def jump_level(F0: ti.f64, F1: ti.f64, F2: ti.f64, M: ti.f64, threshold: ti.f64,
     while m > 0 and not provable_extent(F0, F1, F2, M, threshold, h * (1 << m)):
         m -= 1
     return m
+
+
+@ti.func
+def bolster_bounds(seg: Segment, t_hi: ti.f64) -> ti.types.vector(2, ti.f64):
+    """``M >= max |x^(4)|`` and ``M >= max |x^(6)|`` on ``[0, t_hi]``: the third derivatives of the
+    velocity and of the jerk, whose sign changes are the extremes the record window tracks."""
+    third = next_derivative(seg.p2, seg.q2, seg.lam, seg.k)
+    fourth = next_derivative(third[0], third[1], seg.lam, seg.k)
+    fifth = next_derivative(fourth[0], fourth[1], seg.lam, seg.k)
+    sixth = next_derivative(fifth[0], fifth[1], seg.lam, seg.k)
+    velocity = (homogeneous_bound(seg.lam, seg.disc, seg.root, fourth[0], fourth[1], t_hi)
+                + harmonic_bound(seg.Ph, seg.Rh, seg.G, seg.H, seg.om, 4, t_hi))
+    jerk = (homogeneous_bound(seg.lam, seg.disc, seg.root, sixth[0], sixth[1], t_hi)
+            + harmonic_bound(seg.Ph, seg.Rh, seg.G, seg.H, seg.om, 6, t_hi))
+    return ti.Vector([velocity, jerk]) * (1.0 + BOUND_MARGIN)
+
+
+@ti.func
+def sign_kept_level(F0: ti.f64, F1: ti.f64, F2: ti.f64, M: ti.f64, h: ti.f64, top: ti.i32) -> ti.i32:
+    """The largest ``m <= top`` such that ``F`` provably keeps the sign of ``F0`` over ``2^m``
+    steps (0 where ``F0 = 0``)."""
+    level = 0
+    if F0 > 0.0:
+        level = jump_level(F0, F1, F2, M, 0.0, h, top)
+    elif F0 < 0.0:
+        level = jump_level(-F0, -F1, -F2, M, 0.0, h, top)
+    return level

@@ -163,6 +163,40 @@ def certified_step(F0: float, F1: float, F2: float, M: float, h: float, threshol
     return h
 
 
+def provable_extent(F0: float, F1: float, F2: float, M: float, threshold: float, s: float) -> bool:
+    """Whether ``L > threshold`` on all of ``[0, s]`` (the kernel's test before a jump or a step).
+
+    ``L`` is a cubic with a negative leading coefficient: on ``[0, inf)`` it falls to its
+    local minimum ``x_min`` (the smaller root of ``L'``), rises to its local maximum and then
+    falls for good, so ``L > threshold`` on ``[0, s]`` iff it holds at 0, at ``s`` and, when
+    ``0 < x_min < s``, at ``x_min``. (:func:`certified_step` finds the extent itself; this
+    yes/no form is what a scan over fixed grid steps needs, at a few flops a test.)
+    """
+    if not (F0 > threshold and _model(F0, F1, F2, M, s) > threshold):
+        return False
+    x_min = math.inf  # the smaller root of L'(x) = F1 + F2 x - (M/2) x^2, if any
+    if M > 0.0:
+        d = F2 * F2 + 2.0 * M * F1
+        if d >= 0.0:
+            q = -0.5 * (F2 + math.copysign(math.sqrt(d), F2))  # cancellation-free, as in certified_step
+            x_min = min(-2.0 * q / M, F1 / q) if q != 0.0 else 0.0
+    elif F2 > 0.0:
+        x_min = -F1 / F2
+    return not (0.0 < x_min < s and not _model(F0, F1, F2, M, x_min) > threshold)
+
+
+def step_proven(F0: float, D0: float, C0: float, F1: float, D1: float, C1: float, M: float,
+                threshold: float, h: float) -> bool:
+    """Whether one step of length ``h`` is proven free of a crossing from both ends' values,
+    slopes and curvatures: :func:`provable_extent` forward from the left end over the whole
+    step, or forward over ``q h`` and backward from the right end (``G(u) = F(b - u)``, so
+    ``G' = -F'``) over the rest, for ``q`` = 1/2, 1/4, 3/4 (the kernel's test, same order)."""
+    if provable_extent(F0, D0, C0, M, threshold, h):
+        return True
+    return any(provable_extent(F0, D0, C0, M, threshold, q * h)
+               and provable_extent(F1, -D1, C1, M, threshold, (1.0 - q) * h) for q in (0.5, 0.25, 0.75))
+
+
 def curvature_keeps_sign(F2: float, M: float, h: float) -> bool:
     """``F''`` cannot change sign on ``[a, a + h]`` (so ``F`` has at most one extremum there)."""
     return abs(F2) > M * h

@@ -31,8 +31,8 @@ from wedgemc.model.coefficients import Coefficients
 from wedgemc.model.initial import InitialState, contact_tolerance
 from wedgemc.model.params import Parameters
 from wedgemc.model.segments import Segment
-from wedgemc.reference.certify import first_crossing
-from wedgemc.reference.event_functions import EvaluationCounter, GapFunction, StickFunctions
+from wedgemc.reference.certify import BOUND_MARGIN, first_crossing, step_proven
+from wedgemc.reference.event_functions import EvaluationCounter, GapFunction
 from wedgemc.reference.records import LABEL_PENDING, EventRecord, MappingRecord, Piece, ReferenceRun
 from wedgemc.reference.roots import (
     ROOT_RTOL, ROOT_XTOL, anchor_slope, first_downward_crossing, next_cosine_crossing,
@@ -380,9 +380,7 @@ class ReferenceIntegrator:
         bolster = Segment(*co.bolster, self.omega, phase0, self.x1, self.y1)
         wedge = Segment(*co.wedge, self.omega, phase0, self.x2, self.y2)
         taus = np.concatenate(([0.0], self.grid_after(s_anchor) - s_anchor))
-        hit = self.certified_impact(bolster, wedge, taus[-1]) if self.certified else math.nan
-        if math.isnan(hit):
-            hit = self.grid_impact(bolster, wedge, taus)
+        hit = self.certified_impact(bolster, wedge, taus) if self.certified else self.grid_impact(bolster, wedge, taus)
         tau_end = taus[-1] if math.isinf(hit) else hit
         hit = None if math.isinf(hit) else hit
         self.track_free_extremes(bolster, taus, tau_end)
@@ -427,16 +425,50 @@ class ReferenceIntegrator:
         counter.count += 2 * (len(taus) - 1)
         return math.inf
 
-    def certified_impact(self, bolster: Segment, wedge: Segment, tau_max: float) -> float:
-        """Local time of the next impact by certified detection; ``inf`` if none, NaN if undecided."""
+    def certified_impact(self, bolster: Segment, wedge: Segment, taus: np.ndarray) -> float:
+        """Local time of the next impact by certified detection; ``inf`` if none by ``taus[-1]``.
+
+        The grid's rule on every step (:meth:`grid_impact`), and in each step whose end values
+        show no event but which the Taylor bound from its ends cannot prove free
+        (:func:`wedgemc.reference.certify.step_proven`), the certified walk
+        :func:`~wedgemc.reference.certify.first_crossing`: it finds a grazing dip of the gap
+        inside one step that the grid steps over. The kernel finds the same events while it
+        jumps the proven stretches (README, *Certified event detection*).
+        """
         co = self.co
-        cos_phase = math.cos(self.phase())
         gap = GapFunction(bolster, wedge, co.bolster, co.wedge, self.evaluations)
-        z, rate = self.x1 - self.x2, self.y1 - self.y2
-        curvature = (co.bolster.acceleration(self.x1, self.y1, cos_phase)
-                     - co.wedge.acceleration(self.x2, self.y2, cos_phase))
-        return first_crossing(gap.evaluate, gap.bound, gap.envelope, 0.0, tau_max, z, rate, curvature,
-                              anchor_slope(rate, curvature, self.eps_v), -self.eps_z, tau_max)
+        x1s, v1s, a1s = bolster.states(taus)
+        x2s, v2s, a2s = wedge.states(taus)
+        gaps, gap_rates, curvatures = x1s - x2s, v1s - v2s, a1s - a2s
+        gap_rates[0] = anchor_slope(gap_rates[0], curvatures[0], self.eps_v)
+        bound = gap.bound(0.0, float(taus[-1])) * (1.0 + BOUND_MARGIN)
+        counter = self.evaluations
+
+        def gap_value(tau: float) -> float:
+            return gap.evaluate(tau)[0]
+
+        def gap_rate(tau: float) -> float:
+            return gap.evaluate(tau)[1]
+
+        candidates = set(int(k) for k in candidate_steps(gaps, gap_rates))
+        for k in range(len(taus) - 1):
+            threshold = -self.eps_z if k == 0 else 0.0
+            lo, hi = float(taus[k]), float(taus[k + 1])
+            if k in candidates:
+                hit = first_downward_crossing(gap_value, gap_rate, lo, hi, gaps[k], gaps[k + 1], gap_rates[k],
+                                              gap_rates[k + 1], -self.eps_z, k == 0)
+                if hit is not None:
+                    counter.count += 2 * (k + 1)
+                    return hit
+            if not step_proven(gaps[k], gap_rates[k], curvatures[k], gaps[k + 1], gap_rates[k + 1], curvatures[k + 1],
+                               bound, threshold, hi - lo):
+                hit = first_crossing(gap.evaluate, gap.bound, gap.envelope, lo, hi, gaps[k], v1s[k] - v2s[k],
+                                     curvatures[k], gap_rates[k], threshold, hi - lo)
+                if math.isfinite(hit):
+                    counter.count += 2 * (k + 1)
+                    return hit
+        counter.count += 2 * (len(taus) - 1)
+        return math.inf
 
     def track_free_extremes(self, bolster: Segment, taus: np.ndarray, tau_end: float) -> None:
         if self.in_window and not self.closing:
@@ -474,8 +506,9 @@ class ReferenceIntegrator:
         dynamics = co.stick_dynamics(direction)
         joined = Segment(*dynamics, omega, phase0, self.x1, self.y1)
         taus = np.concatenate(([0.0], self.grid_after(s_anchor) - s_anchor))
-        found = self.certified_stick_event(joined, dynamics, phase0, direction, taus[-1]) if self.certified else None
-        event, tau_end = found if found is not None else self.grid_stick_event(joined, dynamics, phase0, direction, taus)
+        # STICK events are the grid's under both detections (certified detection only jumps
+        # the kernel's proven stretches there; README, *Certified event detection*).
+        event, tau_end = self.grid_stick_event(joined, dynamics, phase0, direction, taus)
         if self.in_window and not self.closing:
             self.track_extremes(joined.state, dynamics, phase0, taus, tau_end)
             self.accumulate_stick(joined, phase0, direction, taus, tau_end)
@@ -493,32 +526,6 @@ class ReferenceIntegrator:
         elif event == EventKind.ZERO_VELOCITY:
             self.y1 = self.y2 = 0.0
             self.zero_velocity()
-
-    def certified_stick_event(self, joined: Segment, dynamics, phase0: float, direction: int,
-                              tau_max: float) -> tuple[EventKind | None, float] | None:
-        """Next STICK event and its local time by certified detection; ``None`` if undecided."""
-        functions = StickFunctions(joined, dynamics, direction, self.co.separation, phase0, self.evaluations)
-        gx, gy, g0, gq = self.co.separation
-        omega, x, v = self.omega, self.x1, self.y1
-        cos_phase, sin_phase = math.cos(phase0), math.sin(phase0)
-        a = dynamics.acceleration(x, v, cos_phase)
-        jerk = -dynamics.Q * omega * sin_phase - dynamics.c * a - dynamics.k * v
-        hold = (-(gx * x + gy * v + g0 + gq * cos_phase), -(gx * v + gy * a - gq * omega * sin_phase),
-                -(gx * a + gy * jerk - gq * omega ** 2 * cos_phase))
-        part = first_crossing(functions.evaluate_hold, functions.bound_hold, functions.envelope_hold, 0.0, tau_max, *hold,
-                              anchor_slope(hold[1], hold[2], self.eps_j), -self.eps_g, tau_max)
-        if math.isnan(part):
-            return None
-        speed = (direction * v, direction * a, direction * jerk)
-        stop = first_crossing(functions.evaluate_speed, functions.bound_speed, functions.envelope_speed, 0.0, min(part, tau_max), *speed,
-                              anchor_slope(speed[1], speed[2], self.eps_g), -self.eps_v, tau_max)
-        if math.isnan(stop):
-            return None
-        if stop < part:  # ties go to the separation, as in the grid scan
-            return EventKind.ZERO_VELOCITY, stop
-        if math.isinf(part):
-            return None, tau_max
-        return EventKind.SEPARATION, part
 
     def grid_stick_event(self, joined: Segment, dynamics, phase0: float, direction: int,
                          taus: np.ndarray) -> tuple[EventKind | None, float]:
