@@ -141,3 +141,30 @@ def test_propagator_matches_closed_form(twins, batch, per_period):
             phase = row[5] + row[4] * tau
             assert abs(out[r, n, 2] - math.cos(phase)) <= tol + 1e-15
             assert abs(out[r, n, 3] - math.sin(phase)) <= tol + 1e-15
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(dynamics(), min_size=1, max_size=20), st.integers(128, 1024))
+def test_jump_propagators_match_the_closed_form(batch, per_period):
+    """The certified scan's maps over 2^m steps (composed on the host) are the exact solution
+    over 2^m h to round-off, from any phase: a jump lands where the closed form does."""
+    from wedgemc.engine.layout import JUMP_LEVELS, jump_propagators
+
+    coef = np.array(batch)
+    c, k, b, q, omega = (coef[:, m] for m in range(5))
+    h = 2 * math.pi / omega / per_period
+    levels = jump_propagators(one_step_propagator(c, k, b, q, omega, h), omega * h)
+    assert len(levels) == JUMP_LEVELS
+    for m, level in enumerate(levels, start=1):
+        pxx, pxv, pvx, pvv, gxc, gxs, gvc, gvs, kx, kv = level
+        for r, row in enumerate(coef):
+            x0, v0, phase0 = row[6], row[7], row[5]
+            tau = 2 ** m * h[r]
+            x, v, _ = Segment(*row).state(tau)
+            cp, sp = math.cos(phase0), math.sin(phase0)
+            got_x = pxx[r] * x0 + pxv[r] * v0 + gxc[r] * cp + gxs[r] * sp + kx[r]
+            got_v = pvx[r] * x0 + pvv[r] * v0 + gvc[r] * cp + gvs[r] * sp + kv[r]
+            sx, sv, _ = scales(row[0], row[1], row[2], row[3], row[4], row[6], row[7], tau)
+            # m compositions: ~2^m roundings at worst, far fewer in practice.
+            assert abs(got_x - x) <= 1e-13 * 2 ** m * sx, (row.tolist(), m)
+            assert abs(got_v - v) <= 1e-13 * 2 ** m * sv, (row.tolist(), m)

@@ -195,15 +195,18 @@ def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Prop
             pb = propagate(m_b, prev.xb, prev.vb, prev.cos, prev.sin)
             f1 = pa[0] - pb[0]
             d1 = pa[1] - pb[1]
-            if candidate(f1, prev.d1, d1):
-                break
             rot = rotate(inst, prev.cos, prev.sin)
-            if sc.certified != 0:
+            if sc.certified == 0:
+                if candidate(f1, prev.d1, d1):
+                    break
+            else:
+                # Certified: the bound decides, also over an interior minimum of the gap that
+                # the grid would refine; an unproven step goes to the general step.
                 c_next = (accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
                           - accel(sc.c_b, sc.k_b, sc.b_b, sc.q_b, pb[0], pb[1], rot[0]))
                 if not step_proven(prev.f1, prev.d1, gap_curvature(sc, prev), f1, d1, c_next, sc.bound_1, 0.0,
                                    inst.h):
-                    break  # the general step walks it (grazing_walk)
+                    break
             if window != 0:
                 aa = accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
                 ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, rot[1], pa[1], aa)
@@ -366,7 +369,8 @@ def next_point(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Se
     """The grid point at local time ``s_next``: by the closed form after the anchor, else one
     propagator step from ``prev``."""
     p = ScanPoint(tau=s_next - s, xb=prev.xb, vb=prev.vb, ja=prev.ja)
-    if first_step != 0:
+    # Certified: from the period's start (a grid point) the one-step map is exact as well.
+    if first_step != 0 and not (sc.certified != 0 and s == 0.0):
         st_a = segment_state(seg_a, p.tau)
         st_b = segment_state(seg_b, p.tau)
         p.xa = st_a[0]
@@ -562,6 +566,8 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
     what = END_NONE
     tau_end = inst.T - s
     first_step = 1
+    end_known = 0
+    end_state = Vec4(0.0, 0.0, 0.0, 0.0)
     while True:
         if first_step == 0 and (sc.free != 0 or window == 0):
             k_start = k
@@ -576,13 +582,19 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
             k += 1
             continue
         nxt = next_point(sc, inst, seg_a, seg_b, m_a, m_b, prev, first_step, s, s_next)
-        found = locate_event(sc, inst, seg_a, seg_b, prev, nxt, first_step)
-        if found[0] == NO_ROOT and sc.certified != 0 and sc.free != 0:
-            threshold = 0.0
+        # FREE, certified: a step proven free needs no search (not even of an interior
+        # minimum of the gap); one that is not proven and shows no candidate is walked.
+        proven = 0
+        threshold = 0.0
+        if sc.certified != 0 and sc.free != 0:
             if first_step != 0:
                 threshold = -sc.eps_1
-            if not step_proven(prev.f1, prev.d1, gap_curvature(sc, prev), nxt.f1, nxt.d1, gap_curvature(sc, nxt),
-                               sc.bound_1, threshold, nxt.tau - prev.tau):
+            proven = step_proven(prev.f1, prev.d1, gap_curvature(sc, prev), nxt.f1, nxt.d1, gap_curvature(sc, nxt),
+                                 sc.bound_1, threshold, nxt.tau - prev.tau)
+        found = Vec2(NO_ROOT, END_NONE)
+        if proven == 0:
+            found = locate_event(sc, inst, seg_a, seg_b, prev, nxt, first_step)
+            if found[0] == NO_ROOT and sc.certified != 0 and sc.free != 0:
                 grazing = grazing_walk(sc, inst, seg_a, seg_b, prev, nxt, threshold)
                 if grazing != NO_ROOT:
                     found = Vec2(grazing, END_IMPACT)
@@ -598,13 +610,28 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
             what = ti.cast(found[1], ti.i32)
             break
         if k >= inst.n_steps:
+            if sc.certified != 0 and not (first_step != 0 and s != 0.0):
+                # Certified: the scan's last point is T itself (one-step maps from the grid
+                # points the scan landed on, a handful a period), no closed form needed.
+                end_known = 1
+                end_state = Vec4(nxt.xa, nxt.va, nxt.xb, nxt.vb)
             break
         ja = prev.ja  # the jerk is carried (only the window's statistics use it)
         prev = nxt
         prev.ja = ja
         first_step = 0
         k += 1
-    end_segment(st, inst, seg_a, seg_b, what, tau_end)
+    if end_known != 0:
+        st.x1 = end_state[0]
+        st.y1 = end_state[1]
+        st.x2 = end_state[2]
+        st.y2 = end_state[3]
+        if st.mode != FREE:
+            st.x2 = st.x1
+            st.y2 = st.y1
+        st.s = inst.T
+    else:
+        end_segment(st, inst, seg_a, seg_b, what, tau_end)
     return what
 
 

@@ -119,13 +119,41 @@ def pack_instances(prepared: pd.DataFrame, settings: IntegrateSettings,
         put(f"jump_cos_{m}", np.cos(omega * h * 2 ** m))
         put(f"jump_sin_{m}", np.sin(omega * h * 2 ** m))
     for d in DYNAMICS:
-        coefficients = (table[f"{d}_c"], table[f"{d}_k"], table[f"{d}_b"], table[f"{d}_Q"], omega)
-        for name, values in zip(PROPAGATOR_BLOCK, one_step_propagator(*coefficients, h)):
+        block = one_step_propagator(table[f"{d}_c"], table[f"{d}_k"], table[f"{d}_b"], table[f"{d}_Q"], omega, h)
+        for name, values in zip(PROPAGATOR_BLOCK, block):
             put(f"{d}_{name}", values)
-        for m in range(1, JUMP_LEVELS + 1):
-            # Each level from the closed form directly (not by squaring), so no round-off compounds.
-            for name, values in zip(PROPAGATOR_BLOCK, one_step_propagator(*coefficients, h * 2 ** m)):
+        for m, level in enumerate(jump_propagators(block, omega * h), start=1):
+            for name, values in zip(PROPAGATOR_BLOCK, level):
                 put(f"{d}_jump{m}_{name}", values)
+    return out
+
+
+def jump_propagators(block: tuple[np.ndarray, ...], phase_step: np.ndarray) -> list[tuple[np.ndarray, ...]]:
+    """The maps over ``2^m`` steps, ``m = 1 .. JUMP_LEVELS``, by repeated composition of a
+    one-step block (:data:`PROPAGATOR_BLOCK`) with itself.
+
+    Two steps of length L from phase phi: ``y1 = Phi y + Gamma c(phi) + kappa`` and the
+    second step starts at phase ``phi + Omega L``, where ``c(phi + Omega L) = R c(phi)``
+    (``R`` the rotation by ``Omega L``), so ``Phi' = Phi^2``, ``Gamma' = Phi Gamma + Gamma R``,
+    ``kappa' = Phi kappa + kappa``. Ten compositions cost a few hundred vector operations
+    (the closed form per level would cost ten times the whole packing) and add round-off of
+    order 1e-15 relative (``tests/engine/test_twins.py`` holds them to the closed form).
+    """
+    pxx, pxv, pvx, pvv, gxc, gxs, gvc, gvs, kx, kv = block
+    out = []
+    angle = np.asarray(phase_step, dtype=np.float64)
+    for _ in range(JUMP_LEVELS):
+        cos_a, sin_a = np.cos(angle), np.sin(angle)
+        # Gamma R, with R = [[cos, -sin], [sin, cos]] acting on (cos phi, sin phi).
+        rxc, rxs = gxc * cos_a + gxs * sin_a, -gxc * sin_a + gxs * cos_a
+        rvc, rvs = gvc * cos_a + gvs * sin_a, -gvc * sin_a + gvs * cos_a
+        gxc, gxs, gvc, gvs = (pxx * gxc + pxv * gvc + rxc, pxx * gxs + pxv * gvs + rxs,
+                              pvx * gxc + pvv * gvc + rvc, pvx * gxs + pvv * gvs + rvs)
+        kx, kv = pxx * kx + pxv * kv + kx, pvx * kx + pvv * kv + kv
+        pxx, pxv, pvx, pvv = (pxx * pxx + pxv * pvx, pxx * pxv + pxv * pvv,
+                              pvx * pxx + pvv * pvx, pvx * pxv + pvv * pvv)
+        out.append((pxx, pxv, pvx, pvv, gxc, gxs, gvc, gvs, kx, kv))
+        angle = 2.0 * angle
     return out
 
 

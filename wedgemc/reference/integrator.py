@@ -454,19 +454,21 @@ class ReferenceIntegrator:
         for k in range(len(taus) - 1):
             threshold = -self.eps_z if k == 0 else 0.0
             lo, hi = float(taus[k]), float(taus[k + 1])
+            if step_proven(gaps[k], gap_rates[k], curvatures[k], gaps[k + 1], gap_rates[k + 1], curvatures[k + 1],
+                           bound, threshold, hi - lo):
+                continue  # no search needed, not even of an interior minimum of the gap
             if k in candidates:
                 hit = first_downward_crossing(gap_value, gap_rate, lo, hi, gaps[k], gaps[k + 1], gap_rates[k],
                                               gap_rates[k + 1], -self.eps_z, k == 0)
                 if hit is not None:
                     counter.count += 2 * (k + 1)
                     return hit
-            if not step_proven(gaps[k], gap_rates[k], curvatures[k], gaps[k + 1], gap_rates[k + 1], curvatures[k + 1],
-                               bound, threshold, hi - lo):
-                hit = first_crossing(gap.evaluate, gap.bound, gap.envelope, lo, hi, gaps[k], v1s[k] - v2s[k],
-                                     curvatures[k], gap_rates[k], threshold, hi - lo)
-                if math.isfinite(hit):
-                    counter.count += 2 * (k + 1)
-                    return hit
+            # Not proven and no crossing by the grid's rule: the certified walk decides.
+            hit = first_crossing(gap.evaluate, gap.bound, gap.envelope, lo, hi, gaps[k], v1s[k] - v2s[k],
+                                 curvatures[k], gap_rates[k], threshold, hi - lo)
+            if math.isfinite(hit):
+                counter.count += 2 * (k + 1)
+                return hit
         counter.count += 2 * (len(taus) - 1)
         return math.inf
 
