@@ -40,7 +40,7 @@ def downward_crossings(kind: ti.i32, coef_a: ti.types.ndarray(dtype=ti.f64, ndim
                              coef_b[r, 6], coef_b[r, 7])
         out[r] = first_downward_crossing(kind, seg_a, seg_b, step[r, 8], 0.0, 0.0, 0.0, 0.0, step[r, 0],
                                          step[r, 1], step[r, 2], step[r, 3], step[r, 4], step[r, 5], step[r, 6],
-                                         ti.cast(step[r, 7], ti.i32))
+                                         ti.cast(step[r, 7], ti.i32))[0]
 
 
 @ti.kernel

@@ -104,6 +104,7 @@ class KernelFlag(IntEnum):
     MAPPINGS = 3       #: mappings started in and since the window (the ring's write count)
     EVENTS = 4         #: window events recorded
     EVENTS_LOST = 5    #: 1 when window events did not fit the event record
+    CLOSED_FORMS = 6   #: closed-form evaluations (one segment at one time) over the whole run
 
 
 N_FLAGS = len(KernelFlag)

@@ -10,6 +10,12 @@ The scan keeps the previous and the next grid point as :class:`ScanPoint`; betwe
 points the state moves by the exact one-step propagators of :mod:`wedgemc.engine.layout`
 (no exp/sin/cos), the closed form is used from the anchor to the first grid point, for
 every refinement and at the segment's end (re-anchoring, so nothing accumulates).
+
+With certified detection (README, *Certified event detection*) the scan also jumps ``2^m``
+steps where the Taylor bound of :mod:`wedgemc.engine.certify` proves them free
+(:func:`try_jump`), skips the search of a proven step, walks a step the bound cannot prove
+(:func:`grazing_walk`), starts a period with the one-step map and ends it on the scan's
+last point (so a period boundary costs no closed form).
 """
 
 
@@ -260,10 +266,10 @@ def gap_curvature(sc: ti.template(), p: ti.template()) -> ti.f64:
 
 @ti.func
 def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
-                 nxt: ti.template(), threshold: ti.f64) -> ti.f64:
-    """FREE, certified: the first impact in a grid step whose end values show no candidate
+                 nxt: ti.template(), threshold: ti.f64) -> Vec2:
+    """FREE, certified: ``(time, closed-form evaluations)`` of the first impact in a grid step whose end values show no candidate
     but which the Taylor bound cannot prove free (a grazing dip of the gap that the grid
-    would step over); NO_ROOT if none.
+    would step over); time NO_ROOT if none.
 
     Walks the step left to right: a stretch the bound proves is crossed (the trial width
     doubles), else the closed form at its end decides (a sign change or an interior
@@ -277,6 +283,7 @@ def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
     width = nxt.tau - prev.tau
     floor = width * GRAZING_FLOOR
     root = NO_ROOT
+    closed_forms = 0.0
     n = 0
     while a < nxt.tau and n < GRAZING_TRIALS:
         n += 1
@@ -285,9 +292,12 @@ def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
         value = Vec3(nxt.f1, nxt.d1, 0.0)
         if b < nxt.tau:
             value = event_function(KIND_GAP, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq, b)
+            closed_forms += 2.0
         if not proven and candidate(value[0], da, value[1]):
-            root = first_downward_crossing(KIND_GAP, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq,
-                                           a, b, fa, value[0], da, value[1], threshold, 1)
+            crossing = first_downward_crossing(KIND_GAP, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0,
+                                               inst.gq, a, b, fa, value[0], da, value[1], threshold, 1)
+            closed_forms += 2.0 * crossing[1]
+            root = crossing[0]
             if root != NO_ROOT:
                 break
         if proven or candidate(value[0], da, value[1]) or b - a <= floor:
@@ -299,7 +309,7 @@ def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
                 width *= 2.0
         else:
             width *= 0.5
-    return root
+    return Vec2(root, closed_forms)
 
 
 @ti.func
@@ -402,14 +412,16 @@ def next_point(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Se
 
 @ti.func
 def locate_event(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
-                 nxt: ti.template(), first_step: ti.i32) -> Vec2:
-    """``(tau, END_*)`` of the first event in ``(prev.tau, nxt.tau]``, tau = NO_ROOT if none.
+                 nxt: ti.template(), first_step: ti.i32) -> Vec3:
+    """``(tau, END_*, closed-form evaluations)`` of the first event in ``(prev.tau, nxt.tau]``,
+    tau = NO_ROOT if none.
 
     Impact (FREE) or zero velocity (STICK) first, then separation (STICK), which wins a tie
     as in the reference; one call site of the root finder (compile time).
     """
     root = NO_ROOT
     what = END_NONE
+    closed_forms = 0.0
     for which in range(2):
         kind_w = sc.kind_1
         fp = prev.f1
@@ -425,8 +437,10 @@ def locate_event(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
             dn = nxt.d2
             eps_w = sc.eps_2
         if (which == 0 or sc.free == 0) and candidate(fn, dp, dn):
-            found = first_downward_crossing(kind_w, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq,
-                                            prev.tau, nxt.tau, fp, fn, dp, dn, -eps_w, first_step)
+            crossing = first_downward_crossing(kind_w, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq,
+                                               prev.tau, nxt.tau, fp, fn, dp, dn, -eps_w, first_step)
+            found = crossing[0]
+            closed_forms += (1.0 + ti.cast(sc.free, ti.f64)) * crossing[1]
             if found != NO_ROOT and (root == NO_ROOT or found < root or (which == 1 and found == root)):
                 root = found
                 what = END_IMPACT
@@ -434,7 +448,7 @@ def locate_event(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
                     what = END_SEPARATION
                 elif sc.free == 0:
                     what = END_ZERO_VELOCITY
-    return Vec2(root, what)
+    return Vec3(root, what, closed_forms)
 
 
 @ti.func
@@ -452,9 +466,11 @@ def end_of_step(sc: ti.template(), inst: ti.template(), seg_a: Segment, nxt: ti.
 
 @ti.func
 def track_extremes(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
-                   end: ti.template(), extremes: ti.types.ndarray(), i: ti.i32):
+                   end: ti.template(), extremes: ti.types.ndarray(), i: ti.i32) -> ti.f64:
     """Bolster extremes over one step (the reference's ``track_extremes``): the one-sided values
-    at both ends, and interior extremes where the velocity (x1) or the jerk (a1) changes sign."""
+    at both ends, and interior extremes where the velocity (x1) or the jerk (a1) changes sign.
+    Returns the closed-form evaluations spent."""
+    closed_forms = 0.0
     observe(extremes, i, ti.min(prev.xa, end.xa), ti.max(prev.xa, end.xa), ti.min(prev.aa, end.aa),
             ti.max(prev.aa, end.aa))
     for which in range(2):  # one call site of the root finder (compile time)
@@ -468,10 +484,12 @@ def track_extremes(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b
             left = prev.ja
             right = end.ja
         if changes:
-            tx = find_root(kind_x, 0, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq, prev.tau, end.tau,
-                           left, right)[0]
-            sx = segment_state(seg_a, tx)
+            root = find_root(kind_x, 0, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq, prev.tau,
+                             end.tau, left, right, 0.0, 0.0, 0)
+            sx = segment_state(seg_a, root[0])
+            closed_forms += root[2] + 1.0
             observe(extremes, i, sx[0], sx[0], sx[2], sx[2])
+    return closed_forms
 
 
 @ti.func
@@ -591,17 +609,24 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
                 threshold = -sc.eps_1
             proven = step_proven(prev.f1, prev.d1, gap_curvature(sc, prev), nxt.f1, nxt.d1, gap_curvature(sc, nxt),
                                  sc.bound_1, threshold, nxt.tau - prev.tau)
-        found = Vec2(NO_ROOT, END_NONE)
+        if first_step != 0 and not (sc.certified != 0 and s == 0.0):
+            st.closed_forms += 1 + sc.free  # next_point's closed form
+        found = Vec3(NO_ROOT, END_NONE, 0.0)
         if proven == 0:
             found = locate_event(sc, inst, seg_a, seg_b, prev, nxt, first_step)
             if found[0] == NO_ROOT and sc.certified != 0 and sc.free != 0:
                 grazing = grazing_walk(sc, inst, seg_a, seg_b, prev, nxt, threshold)
-                if grazing != NO_ROOT:
-                    found = Vec2(grazing, END_IMPACT)
+                found[2] += grazing[1]
+                if grazing[0] != NO_ROOT:
+                    found[0] = grazing[0]
+                    found[1] = END_IMPACT
+            st.closed_forms += ti.cast(found[2], ti.i32)
         root = found[0]
         if window != 0:
             end = end_of_step(sc, inst, seg_a, nxt, root, phase_now)
-            track_extremes(sc, inst, seg_a, seg_b, prev, end, extremes, i)
+            st.closed_forms += ti.cast(track_extremes(sc, inst, seg_a, seg_b, prev, end, extremes, i), ti.i32)
+            if root != NO_ROOT:
+                st.closed_forms += 1  # end_of_step's closed form
             if sc.free == 0:
                 accumulate_stick(sc, st, inst, prev, end, consts, i, accumulators, st.j - inst.first_period)
             prev.ja = end.ja
@@ -632,6 +657,7 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
         st.s = inst.T
     else:
         end_segment(st, inst, seg_a, seg_b, what, tau_end)
+        st.closed_forms += 1 + sc.free
     return what
 
 

@@ -30,6 +30,7 @@ START_INITIAL, START_IMPACT, START_CAPTURE, START_SEPARATION, START_ZERO_VELOCIT
 FLAG_DIVERGED, FLAG_OVERFLOW, FLAG_WINDOW_LABEL, FLAG_MAPPINGS, FLAG_EVENTS, FLAG_EVENTS_LOST = (
     int(R.KernelFlag.DIVERGED), int(R.KernelFlag.OVERFLOW), int(R.KernelFlag.WINDOW_LABEL),
     int(R.KernelFlag.MAPPINGS), int(R.KernelFlag.EVENTS), int(R.KernelFlag.EVENTS_LOST))
+FLAG_CLOSED_FORMS = int(R.KernelFlag.CLOSED_FORMS)
 N_FLAGS = R.N_FLAGS
 # Columns of the per-period accumulators.
 ACC_STUCK, ACC_STICK, ACC_IMPACTS, ACC_WORK_UP, ACC_WORK_DOWN = (
@@ -104,12 +105,14 @@ class InstanceState:
     cur_direction: ti.i32
     cur_period: ti.i32  # window period index of its start (-1: before the window)
     cur_first_event: ti.i32  # its first event record (patched with its label when it closes)
+    closed_forms: ti.i32  # closed-form evaluations so far (one segment at one time; bench statistic)
 
 #: Fields of :class:`InstanceState` in the columns of the state buffers of a chunked run.
 REAL_STATE_FIELDS = ('x1', 'y1', 'x2', 'y2', 's')
 INT_STATE_FIELDS = ('j', 'mode', 'direction', 'events_this_period', 'closing', 'running', 'at_period_start',
                     'pending', 'diverged', 'overflow', 'n_mappings', 'n_events', 'events_lost', 'window_mapping',
-                    'window_label', 'cur_label', 'cur_start', 'cur_direction', 'cur_period', 'cur_first_event')
+                    'window_label', 'cur_label', 'cur_start', 'cur_direction', 'cur_period', 'cur_first_event',
+                    'closed_forms')
 
 
 @ti.func
@@ -140,6 +143,7 @@ def save_state(st: ti.template(), real: ti.types.ndarray(), ints: ti.types.ndarr
     ints[i, 17] = st.cur_direction
     ints[i, 18] = st.cur_period
     ints[i, 19] = st.cur_first_event
+    ints[i, 20] = st.closed_forms
 
 
 @ti.func
@@ -171,6 +175,7 @@ def load_state(real: ti.types.ndarray(), ints: ti.types.ndarray(), i: ti.i32) ->
     st.cur_direction = ints[i, 17]
     st.cur_period = ints[i, 18]
     st.cur_first_event = ints[i, 19]
+    st.closed_forms = ints[i, 20]
     return st
 
 

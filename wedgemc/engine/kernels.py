@@ -41,7 +41,7 @@ from wedgemc.engine.kernel_state import (  # noqa: F401
     ACC_IMPACTS, ACC_STICK, ACC_STUCK, ACC_WORK_DOWN, ACC_WORK_UP, CB, CLOSING_PERIODS, END_IMPACT, END_INITIAL,
     END_NONE, END_RELEASE_DOWN, END_RELEASE_UP, END_SEPARATION, END_ZERO_VELOCITY, EV_CAPTURE, EV_IMPACT, EV_RELEASE,
     EV_SEPARATION, EV_ZERO_VELOCITY, EVENT_FIELDS, FLAG_DIVERGED, FLAG_EVENTS, FLAG_EVENTS_LOST, FLAG_MAPPINGS,
-    FLAG_OVERFLOW, FLAG_WINDOW_LABEL, FREE, I, N_ACC, N_EVENT_FIELDS, N_FLAGS, PENDING, START_CAPTURE,
+    FLAG_OVERFLOW, FLAG_WINDOW_LABEL, FLAG_CLOSED_FORMS, FREE, I, N_ACC, N_EVENT_FIELDS, N_FLAGS, PENDING, START_CAPTURE,
     START_IMPACT, START_INITIAL, START_RELEASE, START_SEPARATION, START_ZERO_VELOCITY, STICK, STUCK, Instance,
     INT_STATE_FIELDS, REAL_STATE_FIELDS, InstanceState, acceleration, in_window, load_instance, load_state, phase,
     save_state, separation_of, stick_label,
@@ -434,6 +434,7 @@ def finish(st: ti.template(), tr: ti.template(), mappings: ti.types.ndarray(), h
     flags[i, FLAG_MAPPINGS] = st.n_mappings
     flags[i, FLAG_EVENTS] = st.n_events
     flags[i, FLAG_EVENTS_LOST] = st.events_lost
+    flags[i, FLAG_CLOSED_FORMS] = st.closed_forms
 
 
 @ti.func

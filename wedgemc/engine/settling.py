@@ -224,6 +224,7 @@ def note_segment_x1(tr: ti.template(), st: ti.template(), inst: ti.template(), c
                 s_next = k * inst.h
         if s_next <= st.s:
             first = segment_state(seg, s_next - s_0)
+            st.closed_forms += 1
             x = first[0]
             v = first[1]
             phase_next = inst.base_phase + inst.omega * s_next
