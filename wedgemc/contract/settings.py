@@ -42,10 +42,11 @@ class IntegrateSettings:
     max_events_per_period
         Event budget per forcing period; exceeding it ends the run as ``unconverged``.
     detection
-        How events are searched between two of them: ``"grid"`` (every detection step is
-        scanned) or ``"certified"`` (stretches proven free of events by a derivative bound
-        are jumped; README, *Certified event detection*). The reference integrator honours
-        both; the Taichi kernel scans the grid for now.
+        How events are searched between two of them: ``"certified"`` (the default:
+        stretches proven free of events by a derivative bound are jumped, and steps the
+        bound cannot prove are walked, which also finds grazing impacts inside one step;
+        README, *Certified event detection*) or ``"grid"`` (every detection step is scanned
+        by the end values and slopes alone). Both engines honour both.
     """
 
     transient_periods: int | str = AUTO_TRANSIENT
@@ -54,7 +55,7 @@ class IntegrateSettings:
     steps_per_period: int = 256
     v_stick_tol: float = 1e-5
     max_events_per_period: int = 20000
-    detection: str = "grid"
+    detection: str = "certified"
 
     def __post_init__(self) -> None:
         if self.transient_periods != AUTO_TRANSIENT:
@@ -72,7 +73,7 @@ class IntegrateSettings:
         object.__setattr__(self, "v_stick_tol", float(tol))
         if not isinstance(self.detection, str) or self.detection not in DETECTION_METHODS:
             raise ConfigError("integrate.detection", self.detection,
-                              " or ".join(f'"{name}"' for name in DETECTION_METHODS) + ' (default "grid")')
+                              " or ".join(f'"{name}"' for name in DETECTION_METHODS) + ' (default "certified")')
 
     @property
     def auto_transient(self) -> bool:
