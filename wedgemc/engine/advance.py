@@ -10,22 +10,37 @@ The scan keeps the previous and the next grid point as :class:`ScanPoint`; betwe
 points the state moves by the exact one-step propagators of :mod:`wedgemc.engine.layout`
 (no exp/sin/cos), the closed form is used from the anchor to the first grid point, for
 every refinement and at the segment's end (re-anchoring, so nothing accumulates).
+
+With certified detection (README, *Certified event detection*) the scan also jumps ``2^m``
+steps where the Taylor bound of :mod:`wedgemc.engine.certify` proves them free
+(:func:`try_jump`), skips the search of a proven step, walks a step the bound cannot prove
+(:func:`grazing_walk`), starts a period with the one-step map and ends it on the scan's
+last point (so a period boundary costs no closed form).
 """
 
 
 import taichi as ti
 
 from wedgemc.engine.closed_form import (
-    KIND_GAP, KIND_HOLD, KIND_JERK, KIND_SPEED, KIND_VELOCITY, Segment, make_segment, segment_state,
+    KIND_GAP, KIND_HOLD, KIND_JERK, KIND_SPEED, KIND_VELOCITY, Segment, event_function, make_segment,
+    segment_state,
+)
+from wedgemc.engine.certify import (
+    bolster_bounds, jump_level, provable_extent, segment_bound, sign_kept_level, step_proven,
 )
 from wedgemc.engine.events import NO_ROOT, find_root, first_downward_crossing, next_cosine_crossing
+from wedgemc.engine.layout import JUMP_LEVELS, PROPAGATOR_BLOCK
 from wedgemc.engine.kernel_state import (
     ACC_STICK, ACC_STUCK, ACC_WORK_DOWN, ACC_WORK_UP, CB, END_IMPACT, END_NONE, END_RELEASE_DOWN, END_RELEASE_UP,
-    END_SEPARATION, END_ZERO_VELOCITY, FREE, I, PB,
+    END_SEPARATION, END_ZERO_VELOCITY, FREE, I, JB, PB,
     accel, acceleration, jerk_of, observe, phase, separation_of, separation_rate,
 )
 
 Propagator = ti.types.matrix(2, 5, ti.f64)
+Vec3 = ti.types.vector(3, ti.f64)
+#: Trial stretches of one grazing walk, at most, and its finest stretch (share of the step).
+GRAZING_TRIALS = 64
+GRAZING_FLOOR = 2.0 ** -20
 Vec2 = ti.types.vector(2, ti.f64)
 Vec4 = ti.types.vector(4, ti.f64)
 
@@ -47,6 +62,18 @@ class Scan:
     slope_eps_1: ti.f64  # round-off floor of each one's slope at the anchor
     slope_eps_2: ti.f64
     prop: ti.i32  # first column of its one-step propagator
+    jump: ti.i32  # first column of its jump propagators (certified detection)
+    certified: ti.i32  # certified detection: a step the bound cannot prove is walked (grazing)
+    jumps: ti.i32  # certified jumps allowed in this segment (certified detection, outside the window)
+    bound_1: ti.f64  # M >= max |d^3 F / d tau^3| of each event function over the rest of the period
+    bound_2: ti.f64
+    window: ti.i32  # in the record window: a FREE jump must also keep v1 and the jerk's signs
+    bound_v: ti.f64  # M >= max |x1^(4)| and max |x1^(6)| (the window's extremes)
+    bound_j: ti.f64
+    c_b: ti.f64  # the wedge dynamics (FREE), for the gap's curvature at a grid point
+    k_b: ti.f64
+    b_b: ti.f64
+    q_b: ti.f64
 
 
 @ti.dataclass
@@ -148,22 +175,44 @@ def start_scan(sc: ti.template(), st: ti.template(), inst: ti.template(), consts
 
 @ti.func
 def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Propagator, prev: ti.template(),
-              k: ti.i32, window: ti.i32, extremes: ti.types.ndarray(), i: ti.i32) -> ti.i32:
+              k: ti.i32, window: ti.i32, extremes: ti.types.ndarray(), consts: ti.types.ndarray(),
+              i: ti.i32) -> ti.i32:
     """Advance ``prev`` by whole steps with the propagators alone while no event function can
     have crossed zero; returns the new grid index. The general step then redoes the step that
     holds a candidate (and the last one, to T exactly). In the window a FREE step also feeds
     the bolster extremes from grid values, and a step where the velocity or the jerk changes
     sign stops the fast scan (the general step locates that extremum); STICK in the window
-    always takes the general step (friction work)."""
+    always takes the general step (friction work).
+
+    With certified detection (``sc.jumps``) each point first tries to cross ``2^m`` steps at
+    once where the Taylor bound proves every event function free of a crossing
+    (:func:`try_jump`); the steps it cannot prove are taken one by one as before."""
+    hint = JUMP_LEVELS
     if sc.free != 0:
         while k < inst.n_steps:
+            if sc.jumps != 0:
+                level = try_jump(sc, inst, prev, k, hint, consts, extremes, i)
+                if level > 0:
+                    k += 1 << level
+                    hint = level + 1
+                    continue
+                hint = 1
             pa = propagate(m_a, prev.xa, prev.va, prev.cos, prev.sin)
             pb = propagate(m_b, prev.xb, prev.vb, prev.cos, prev.sin)
             f1 = pa[0] - pb[0]
             d1 = pa[1] - pb[1]
-            if candidate(f1, prev.d1, d1):
-                break
             rot = rotate(inst, prev.cos, prev.sin)
+            if sc.certified == 0:
+                if candidate(f1, prev.d1, d1):
+                    break
+            else:
+                # Certified: the bound decides, also over an interior minimum of the gap that
+                # the grid would refine; an unproven step goes to the general step.
+                c_next = (accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
+                          - accel(sc.c_b, sc.k_b, sc.b_b, sc.q_b, pb[0], pb[1], rot[0]))
+                if not step_proven(prev.f1, prev.d1, gap_curvature(sc, prev), f1, d1, c_next, sc.bound_1, 0.0,
+                                   inst.h):
+                    break
             if window != 0:
                 aa = accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
                 ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, rot[1], pa[1], aa)
@@ -183,6 +232,13 @@ def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Prop
             k += 1
     else:
         while k < inst.n_steps:
+            if sc.jumps != 0:
+                level = try_jump(sc, inst, prev, k, hint, consts, extremes, i)
+                if level > 0:
+                    k += 1 << level
+                    hint = level + 1
+                    continue
+                hint = 1
             pa = propagate(m_a, prev.xa, prev.va, prev.cos, prev.sin)
             rot = rotate(inst, prev.cos, prev.sin)
             aa = accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
@@ -202,12 +258,129 @@ def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Prop
 
 
 @ti.func
+def gap_curvature(sc: ti.template(), p: ti.template()) -> ti.f64:
+    """``z''`` at a FREE scan point."""
+    return (accel(sc.c, sc.k, sc.b, sc.q, p.xa, p.va, p.cos)
+            - accel(sc.c_b, sc.k_b, sc.b_b, sc.q_b, p.xb, p.vb, p.cos))
+
+
+@ti.func
+def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
+                 nxt: ti.template(), threshold: ti.f64) -> Vec2:
+    """FREE, certified: ``(time, closed-form evaluations)`` of the first impact in a grid step whose end values show no candidate
+    but which the Taylor bound cannot prove free (a grazing dip of the gap that the grid
+    would step over); time NO_ROOT if none.
+
+    Walks the step left to right: a stretch the bound proves is crossed (the trial width
+    doubles), else the closed form at its end decides (a sign change or an interior
+    minimum is located by :func:`first_downward_crossing`) or the width halves. Below
+    ``2^-MAX_HALVINGS`` of the step the end values decide, as on the grid.
+    """
+    a = prev.tau
+    fa = prev.f1
+    da = prev.d1
+    ca = gap_curvature(sc, prev)
+    width = nxt.tau - prev.tau
+    floor = width * GRAZING_FLOOR
+    root = NO_ROOT
+    closed_forms = 0.0
+    n = 0
+    while a < nxt.tau and n < GRAZING_TRIALS:
+        n += 1
+        b = ti.min(a + width, nxt.tau)
+        proven = provable_extent(fa, da, ca, sc.bound_1, threshold, b - a)
+        value = Vec3(nxt.f1, nxt.d1, 0.0)
+        if b < nxt.tau:
+            value = event_function(KIND_GAP, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq, b)
+            closed_forms += 2.0
+        if not proven and candidate(value[0], da, value[1]):
+            crossing = first_downward_crossing(KIND_GAP, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0,
+                                               inst.gq, a, b, fa, value[0], da, value[1], threshold, 1)
+            closed_forms += 2.0 * crossing[1]
+            root = crossing[0]
+            if root != NO_ROOT:
+                break
+        if proven or candidate(value[0], da, value[1]) or b - a <= floor:
+            a = b
+            fa = value[0]
+            da = value[1]
+            ca = value[2]
+            if proven:
+                width *= 2.0
+        else:
+            width *= 0.5
+    return Vec2(root, closed_forms)
+
+
+@ti.func
+def try_jump(sc: ti.template(), inst: ti.template(), prev: ti.template(), k: ti.i32, hint: ti.i32,
+             consts: ti.types.ndarray(), extremes: ti.types.ndarray(), i: ti.i32) -> ti.i32:
+    """Cross ``2^m`` grid steps from ``prev`` (at grid point ``k - 1``) if the Taylor bound
+    proves them free of every event (README, *Certified event detection*); returns ``m``
+    (0: no jump, ``prev`` unchanged). The landing point stays below the period's last grid
+    point (the general step ends the period at T exactly); ``hint`` caps the first level
+    tried (one above the last jump's)."""
+    top = 0
+    while top < ti.min(hint, JUMP_LEVELS) and (2 << top) <= inst.n_steps - k:
+        top += 1
+    level = 0
+    if top > 0:
+        aa = accel(sc.c, sc.k, sc.b, sc.q, prev.xa, prev.va, prev.cos)
+        if sc.free != 0:
+            ab = accel(sc.c_b, sc.k_b, sc.b_b, sc.q_b, prev.xb, prev.vb, prev.cos)
+            level = jump_level(prev.f1, prev.d1, aa - ab, sc.bound_1, 0.0, inst.h, top)
+            if level > 0 and sc.window != 0:
+                ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, prev.sin, prev.va, aa)
+                om2 = inst.omega * inst.omega
+                snap = -sc.q * om2 * prev.cos - sc.c * ja - sc.k * aa
+                crackle = sc.q * om2 * inst.omega * prev.sin - sc.c * snap - sc.k * ja
+                level = sign_kept_level(prev.va, aa, ja, sc.bound_v, inst.h, level)
+                level = sign_kept_level(ja, snap, crackle, sc.bound_j, inst.h, level)
+        else:
+            ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, prev.sin, prev.va, aa)
+            level = jump_level(prev.f1, prev.d1, sc.fdir * ja, sc.bound_1, 0.0, inst.h, top)
+            if level > 0:
+                hold_curvature = -(inst.gx * aa + inst.gy * ja - inst.gq * inst.omega * inst.omega * prev.cos)
+                level = jump_level(prev.f2, prev.d2, hold_curvature, sc.bound_2, 0.0, inst.h, level)
+    if level > 0:
+        offset = (level - 1) * ti.static(len(PROPAGATOR_BLOCK))
+        jump_a = load_propagator(consts, i, sc.jump + offset)
+        pa = propagate(jump_a, prev.xa, prev.va, prev.cos, prev.sin)
+        if sc.free != 0:
+            jump_b = load_propagator(consts, i, JB["wedge"] + offset)
+            pb = propagate(jump_b, prev.xb, prev.vb, prev.cos, prev.sin)
+            prev.xb = pb[0]
+            prev.vb = pb[1]
+        cj = consts[i, I["jump_cos_1"] + 2 * (level - 1)]
+        sj = consts[i, I["jump_sin_1"] + 2 * (level - 1)]
+        cos_next = prev.cos * cj - prev.sin * sj
+        sin_next = prev.sin * cj + prev.cos * sj
+        prev.xa = pa[0]
+        prev.va = pa[1]
+        prev.cos = cos_next
+        prev.sin = sin_next
+        aa = accel(sc.c, sc.k, sc.b, sc.q, prev.xa, prev.va, prev.cos)
+        if sc.window != 0:
+            # x1 and a1 are monotone over the jump: the landing point carries their extremes.
+            observe(extremes, i, prev.xa, prev.xa, aa, aa)
+            prev.aa = aa
+            prev.ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, prev.sin, prev.va, aa)
+        f = event_values(sc, inst, prev.xa, prev.va, aa, prev.xb, prev.vb, prev.cos, prev.sin)
+        prev.f1 = f[0]
+        prev.d1 = f[1]
+        prev.f2 = f[2]
+        prev.d2 = f[3]
+    return level
+
+
+@ti.func
 def next_point(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, m_a: Propagator,
                m_b: Propagator, prev: ti.template(), first_step: ti.i32, s: ti.f64, s_next: ti.f64) -> ScanPoint:
     """The grid point at local time ``s_next``: by the closed form after the anchor, else one
     propagator step from ``prev``."""
     p = ScanPoint(tau=s_next - s, xb=prev.xb, vb=prev.vb, ja=prev.ja)
-    if first_step != 0:
+    # Certified: from the period's start (a grid point) the one-step map is exact as well.
+    if first_step != 0 and not (sc.certified != 0 and s == 0.0):
         st_a = segment_state(seg_a, p.tau)
         st_b = segment_state(seg_b, p.tau)
         p.xa = st_a[0]
@@ -239,14 +412,16 @@ def next_point(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Se
 
 @ti.func
 def locate_event(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
-                 nxt: ti.template(), first_step: ti.i32) -> Vec2:
-    """``(tau, END_*)`` of the first event in ``(prev.tau, nxt.tau]``, tau = NO_ROOT if none.
+                 nxt: ti.template(), first_step: ti.i32) -> Vec3:
+    """``(tau, END_*, closed-form evaluations)`` of the first event in ``(prev.tau, nxt.tau]``,
+    tau = NO_ROOT if none.
 
     Impact (FREE) or zero velocity (STICK) first, then separation (STICK), which wins a tie
     as in the reference; one call site of the root finder (compile time).
     """
     root = NO_ROOT
     what = END_NONE
+    closed_forms = 0.0
     for which in range(2):
         kind_w = sc.kind_1
         fp = prev.f1
@@ -262,8 +437,10 @@ def locate_event(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
             dn = nxt.d2
             eps_w = sc.eps_2
         if (which == 0 or sc.free == 0) and candidate(fn, dp, dn):
-            found = first_downward_crossing(kind_w, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq,
-                                            prev.tau, nxt.tau, fp, fn, dp, dn, -eps_w, first_step)
+            crossing = first_downward_crossing(kind_w, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq,
+                                               prev.tau, nxt.tau, fp, fn, dp, dn, -eps_w, first_step)
+            found = crossing[0]
+            closed_forms += (1.0 + ti.cast(sc.free, ti.f64)) * crossing[1]
             if found != NO_ROOT and (root == NO_ROOT or found < root or (which == 1 and found == root)):
                 root = found
                 what = END_IMPACT
@@ -271,7 +448,7 @@ def locate_event(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
                     what = END_SEPARATION
                 elif sc.free == 0:
                     what = END_ZERO_VELOCITY
-    return Vec2(root, what)
+    return Vec3(root, what, closed_forms)
 
 
 @ti.func
@@ -289,9 +466,11 @@ def end_of_step(sc: ti.template(), inst: ti.template(), seg_a: Segment, nxt: ti.
 
 @ti.func
 def track_extremes(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
-                   end: ti.template(), extremes: ti.types.ndarray(), i: ti.i32):
+                   end: ti.template(), extremes: ti.types.ndarray(), i: ti.i32) -> ti.f64:
     """Bolster extremes over one step (the reference's ``track_extremes``): the one-sided values
-    at both ends, and interior extremes where the velocity (x1) or the jerk (a1) changes sign."""
+    at both ends, and interior extremes where the velocity (x1) or the jerk (a1) changes sign.
+    Returns the closed-form evaluations spent."""
+    closed_forms = 0.0
     observe(extremes, i, ti.min(prev.xa, end.xa), ti.max(prev.xa, end.xa), ti.min(prev.aa, end.aa),
             ti.max(prev.aa, end.aa))
     for which in range(2):  # one call site of the root finder (compile time)
@@ -305,10 +484,12 @@ def track_extremes(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b
             left = prev.ja
             right = end.ja
         if changes:
-            tx = find_root(kind_x, 0, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq, prev.tau, end.tau,
-                           left, right)[0]
-            sx = segment_state(seg_a, tx)
+            root = find_root(kind_x, 0, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq, prev.tau,
+                             end.tau, left, right, 0.0, 0.0, 0)
+            sx = segment_state(seg_a, root[0])
+            closed_forms += root[2] + 1.0
             observe(extremes, i, sx[0], sx[0], sx[2], sx[2])
+    return closed_forms
 
 
 @ti.func
@@ -353,10 +534,16 @@ def scan_of(st: ti.template(), consts: ti.types.ndarray(), i: ti.i32) -> Scan:
         if st.direction < 0:
             base = CB["down"]
             prop = PB["down"]
+    jump = JB["bolster"]
+    if not free:
+        jump = JB["up"]
+        if st.direction < 0:
+            jump = JB["down"]
     sc = Scan(free=ti.cast(free, ti.i32), fdir=ti.cast(st.direction, ti.f64), c=consts[i, base],
               k=consts[i, base + 1], b=consts[i, base + 2], q=consts[i, base + 3], kind_1=KIND_GAP,
               eps_1=consts[i, I["eps_z"]], eps_2=consts[i, I["eps_g"]], slope_eps_1=consts[i, I["eps_v"]],
-              slope_eps_2=consts[i, I["eps_j"]], prop=prop)
+              slope_eps_2=consts[i, I["eps_j"]], prop=prop, jump=jump, c_b=consts[i, CB["wedge"]],
+              k_b=consts[i, CB["wedge"] + 1], b_b=consts[i, CB["wedge"] + 2], q_b=consts[i, CB["wedge"] + 3])
     if not free:
         sc.kind_1 = KIND_SPEED
         sc.eps_1 = consts[i, I["eps_v"]]
@@ -378,15 +565,31 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
                          consts[i, CB["wedge"] + 3], inst.omega, phase_now, st.x2, st.y2)
     m_a = load_propagator(consts, i, sc.prop)
     m_b = load_propagator(consts, i, PB["wedge"])
+    if consts[i, I["certified"]] != 0.0:
+        sc.certified = 1
+        sc.bound_1 = segment_bound(sc.kind_1, seg_a, seg_b, inst.gx, inst.gy, inst.gq, inst.T - s)
+        if sc.free == 0:
+            sc.bound_2 = segment_bound(KIND_HOLD, seg_a, seg_b, inst.gx, inst.gy, inst.gq, inst.T - s)
+        # Jumps everywhere but in a STICK window (friction work is integrated step by step);
+        # in a FREE window a jump must also keep the signs of v1 and its jerk, so that the
+        # bolster's extremes lie at the landing points (README, *Certified event detection*).
+        sc.jumps = ti.cast(window == 0 or sc.free != 0, ti.i32)
+        if window != 0 and sc.free != 0:
+            sc.window = 1
+            bounds = bolster_bounds(seg_a, inst.T - s)
+            sc.bound_v = bounds[0]
+            sc.bound_j = bounds[1]
     prev = start_scan(sc, st, inst, consts, i, phase_now)
     k = ti.cast(ti.floor(s / inst.h), ti.i32) + 1
     what = END_NONE
     tau_end = inst.T - s
     first_step = 1
+    end_known = 0
+    end_state = Vec4(0.0, 0.0, 0.0, 0.0)
     while True:
         if first_step == 0 and (sc.free != 0 or window == 0):
             k_start = k
-            k = fast_scan(sc, inst, m_a, m_b, prev, k, window, extremes, i)
+            k = fast_scan(sc, inst, m_a, m_b, prev, k, window, extremes, consts, i)
             if k > k_start:
                 prev.tau = (k - 1) * inst.h - s
         # Next grid point (local time in the period), the last one is T exactly.
@@ -397,11 +600,33 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
             k += 1
             continue
         nxt = next_point(sc, inst, seg_a, seg_b, m_a, m_b, prev, first_step, s, s_next)
-        found = locate_event(sc, inst, seg_a, seg_b, prev, nxt, first_step)
+        # FREE, certified: a step proven free needs no search (not even of an interior
+        # minimum of the gap); one that is not proven and shows no candidate is walked.
+        proven = 0
+        threshold = 0.0
+        if sc.certified != 0 and sc.free != 0:
+            if first_step != 0:
+                threshold = -sc.eps_1
+            proven = step_proven(prev.f1, prev.d1, gap_curvature(sc, prev), nxt.f1, nxt.d1, gap_curvature(sc, nxt),
+                                 sc.bound_1, threshold, nxt.tau - prev.tau)
+        if first_step != 0 and not (sc.certified != 0 and s == 0.0):
+            st.closed_forms += 1 + sc.free  # next_point's closed form
+        found = Vec3(NO_ROOT, END_NONE, 0.0)
+        if proven == 0:
+            found = locate_event(sc, inst, seg_a, seg_b, prev, nxt, first_step)
+            if found[0] == NO_ROOT and sc.certified != 0 and sc.free != 0:
+                grazing = grazing_walk(sc, inst, seg_a, seg_b, prev, nxt, threshold)
+                found[2] += grazing[1]
+                if grazing[0] != NO_ROOT:
+                    found[0] = grazing[0]
+                    found[1] = END_IMPACT
+            st.closed_forms += ti.cast(found[2], ti.i32)
         root = found[0]
         if window != 0:
             end = end_of_step(sc, inst, seg_a, nxt, root, phase_now)
-            track_extremes(sc, inst, seg_a, seg_b, prev, end, extremes, i)
+            st.closed_forms += ti.cast(track_extremes(sc, inst, seg_a, seg_b, prev, end, extremes, i), ti.i32)
+            if root != NO_ROOT:
+                st.closed_forms += 1  # end_of_step's closed form
             if sc.free == 0:
                 accumulate_stick(sc, st, inst, prev, end, consts, i, accumulators, st.j - inst.first_period)
             prev.ja = end.ja
@@ -410,13 +635,29 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
             what = ti.cast(found[1], ti.i32)
             break
         if k >= inst.n_steps:
+            if sc.certified != 0 and not (first_step != 0 and s != 0.0):
+                # Certified: the scan's last point is T itself (one-step maps from the grid
+                # points the scan landed on, a handful a period), no closed form needed.
+                end_known = 1
+                end_state = Vec4(nxt.xa, nxt.va, nxt.xb, nxt.vb)
             break
         ja = prev.ja  # the jerk is carried (only the window's statistics use it)
         prev = nxt
         prev.ja = ja
         first_step = 0
         k += 1
-    end_segment(st, inst, seg_a, seg_b, what, tau_end)
+    if end_known != 0:
+        st.x1 = end_state[0]
+        st.y1 = end_state[1]
+        st.x2 = end_state[2]
+        st.y2 = end_state[3]
+        if st.mode != FREE:
+            st.x2 = st.x1
+            st.y2 = st.y1
+        st.s = inst.T
+    else:
+        end_segment(st, inst, seg_a, seg_b, what, tau_end)
+        st.closed_forms += 1 + sc.free
     return what
 
 

@@ -28,18 +28,26 @@ COEFFICIENT_BLOCK = ("c", "k", "b", "Q")
 #: Per-dynamics propagator block over one detection step h, acting on (x, v) at a grid point
 #: with forcing phase phi there: [x', v'] = Phi [x, v] + Gamma [cos phi, sin phi] + kappa.
 PROPAGATOR_BLOCK = ("Pxx", "Pxv", "Pvx", "Pvv", "Gxc", "Gxs", "Gvc", "Gvs", "Kx", "Kv")
+#: Certified jumps: propagators over ``2^m`` detection steps, ``m = 1 .. JUMP_LEVELS`` (README,
+#: *Certified event detection*), so a proven event-free stretch is crossed without a
+#: transcendental call; 2^10 steps cover a whole period at ``steps_per_period <= 1024``.
+JUMP_LEVELS = 10
 
 SCALARS = (
     "I11", "I12", "I21", "I22", "sep_x", "sep_y", "sep_0", "sep_q", "normal_up", "normal_down",
     "self_locking", "eps_z", "eps_v", "eps_g", "eps_j", "bound", "Omega", "T", "h", "n_steps", "base_phase",
     "tol_v", "friction_factor", "m1", "m2", "sin_theta", "t0", "x1_0", "y1_0", "x2_0", "y2_0",
-    "initial_mode", "cos_step", "sin_step", "contact_tol",
+    "initial_mode", "cos_step", "sin_step", "contact_tol", "certified",
 )
+#: cos and sin of the forcing phase advance over each jump level.
+JUMP_ROTATION = tuple(f"jump_{trig}_{m}" for m in range(1, JUMP_LEVELS + 1) for trig in ("cos", "sin"))
 
 COLUMNS: tuple[str, ...] = (
     tuple(f"{d}_{name}" for d in DYNAMICS for name in COEFFICIENT_BLOCK)
     + SCALARS
     + tuple(f"{d}_{name}" for d in DYNAMICS for name in PROPAGATOR_BLOCK)
+    + JUMP_ROTATION
+    + tuple(f"{d}_jump{m}_{name}" for d in DYNAMICS for m in range(1, JUMP_LEVELS + 1) for name in PROPAGATOR_BLOCK)
 )
 INDEX: dict[str, int] = {name: i for i, name in enumerate(COLUMNS)}
 N_COLUMNS = len(COLUMNS)
@@ -47,6 +55,8 @@ N_COLUMNS = len(COLUMNS)
 #: Start of each dynamics' coefficient block and propagator block.
 COEFFICIENT_BASE = {d: INDEX[f"{d}_c"] for d in DYNAMICS}
 PROPAGATOR_BASE = {d: INDEX[f"{d}_Pxx"] for d in DYNAMICS}
+#: Start of each dynamics' jump propagators (level m at ``JUMP_BASE[d] + (m - 1) * len(PROPAGATOR_BLOCK)``).
+JUMP_BASE = {d: INDEX[f"{d}_jump1_Pxx"] for d in DYNAMICS}
 
 #: Codes of ``[initial] mode``.
 INITIAL_MODE_CODES = {"auto": 0, "free": 1, "stick": 2}
@@ -112,10 +122,46 @@ def pack_instances(prepared: pd.DataFrame, settings: IntegrateSettings,
     put("initial_mode", INITIAL_MODE_CODES[initial_mode])
     put("cos_step", np.cos(omega * h))
     put("sin_step", np.sin(omega * h))
+    put("certified", 1.0 if settings.detection == "certified" else 0.0)
+    for m in range(1, JUMP_LEVELS + 1):
+        put(f"jump_cos_{m}", np.cos(omega * h * 2 ** m))
+        put(f"jump_sin_{m}", np.sin(omega * h * 2 ** m))
     for d in DYNAMICS:
         block = one_step_propagator(table[f"{d}_c"], table[f"{d}_k"], table[f"{d}_b"], table[f"{d}_Q"], omega, h)
         for name, values in zip(PROPAGATOR_BLOCK, block):
             put(f"{d}_{name}", values)
+        for m, level in enumerate(jump_propagators(block, omega * h), start=1):
+            for name, values in zip(PROPAGATOR_BLOCK, level):
+                put(f"{d}_jump{m}_{name}", values)
+    return out
+
+
+def jump_propagators(block: tuple[np.ndarray, ...], phase_step: np.ndarray) -> list[tuple[np.ndarray, ...]]:
+    """The maps over ``2^m`` steps, ``m = 1 .. JUMP_LEVELS``, by repeated composition of a
+    one-step block (:data:`PROPAGATOR_BLOCK`) with itself.
+
+    Two steps of length L from phase phi: ``y1 = Phi y + Gamma c(phi) + kappa`` and the
+    second step starts at phase ``phi + Omega L``, where ``c(phi + Omega L) = R c(phi)``
+    (``R`` the rotation by ``Omega L``), so ``Phi' = Phi^2``, ``Gamma' = Phi Gamma + Gamma R``,
+    ``kappa' = Phi kappa + kappa``. Ten compositions cost a few hundred vector operations
+    (the closed form per level would cost ten times the whole packing) and add round-off of
+    order 1e-15 relative (``tests/engine/test_twins.py`` holds them to the closed form).
+    """
+    pxx, pxv, pvx, pvv, gxc, gxs, gvc, gvs, kx, kv = block
+    out = []
+    angle = np.asarray(phase_step, dtype=np.float64)
+    for _ in range(JUMP_LEVELS):
+        cos_a, sin_a = np.cos(angle), np.sin(angle)
+        # Gamma R, with R = [[cos, -sin], [sin, cos]] acting on (cos phi, sin phi).
+        rxc, rxs = gxc * cos_a + gxs * sin_a, -gxc * sin_a + gxs * cos_a
+        rvc, rvs = gvc * cos_a + gvs * sin_a, -gvc * sin_a + gvs * cos_a
+        gxc, gxs, gvc, gvs = (pxx * gxc + pxv * gvc + rxc, pxx * gxs + pxv * gvs + rxs,
+                              pvx * gxc + pvv * gvc + rvc, pvx * gxs + pvv * gvs + rvs)
+        kx, kv = pxx * kx + pxv * kv + kx, pvx * kx + pvv * kv + kv
+        pxx, pxv, pvx, pvv = (pxx * pxx + pxv * pvx, pxx * pxv + pxv * pvv,
+                              pvx * pxx + pvv * pvx, pvx * pxv + pvv * pvv)
+        out.append((pxx, pxv, pvx, pvv, gxc, gxs, gvc, gvs, kx, kv))
+        angle = 2.0 * angle
     return out
 
 
