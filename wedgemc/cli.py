@@ -114,8 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="transient and record periods per instance (default 50,16)")
     bench.add_argument("--million", type=int, default=None, metavar="N",
                        help="instances of the batched workload-(a) run (default 1000000; 0 skips it)")
-    bench.add_argument("--detection", choices=("grid", "certified"), default="grid",
-                       help="[integrate] detection of every run (default grid)")
+    bench.add_argument("--detection", choices=("certified", "grid"), default="certified",
+                       help="[integrate] detection of every run (default certified, as in a study)")
     bench.add_argument("--extreme", type=int, default=None, metavar="N",
                        help="extreme-range instances x 28 periods (default 20000, 2000 with --quick; 0 skips)")
     bench.add_argument("--settling", default=None, metavar="A,B,C",

@@ -24,7 +24,8 @@ SIZE_FIELDS = {"n", "kernel_s", "kernel_cpu_use", "classify_s", "roofline_s", "k
                "engine_vs_roofline", "ns_per_step", "roofline_ns_per_step", "ns_per_event", "statuses"}
 WORKLOAD_FIELDS = {"description", "steps_per_period_mean", "events_per_instance_period", "closed_form_ns",
                    "sizes", "reference", "scipy", "engine_vs_scipy", "engine_vs_reference", "engine_vs_roofline",
-                   "event_in_closed_forms", "scaling", "scaling_sizes", "breakdown", "auto", "steps_sweep",
+                   "event_in_closed_forms", "event_time_in_closed_forms", "scaling", "scaling_sizes", "breakdown",
+                   "auto", "steps_sweep",
                    "peak_rss_bytes"}
 TARGETS = {"scipy_3000x", "a_faster_than_roofline", "a_rate_flat_in_steps", "event_closed_forms_8", "extreme_range",
            "omega8_p5", "random_mix_equal", "random_mix_time", "quickstart_verdicts", "linear_scaling_1_3",
@@ -43,7 +44,7 @@ def test_quick_benchmark_has_every_field(quick_result):
     result, _ = quick_result
     assert set(result) >= {"machine", "settings", "workloads", "million", "extreme", "settling", "study",
                            "peak_rss_bytes", "targets", "seconds"}
-    assert result["settings"]["detection"] == "grid"
+    assert result["settings"]["detection"] == "certified"  # the default, as in a study
     assert result["machine"]["cores"] >= 1 and result["machine"]["cpu"]
     assert set(result["workloads"]) == set(WORKLOADS)
     assert result["million"] is None  # quick: no 1e6 run
@@ -86,7 +87,7 @@ def test_report_and_json_line(quick_result):
     result, _ = quick_result
     text = format_report(result)
     assert "instance-periods per second" in text and "Targets (measured in this run):" in text
-    assert "settled rows compared" in text and "detection 'grid'" in text
+    assert "settled rows compared" in text and "detection 'certified'" in text
     assert text.count(" met") + text.count("NOT MET") + text.count("not measured") >= len(TARGETS)
     for key in WORKLOADS:
         assert f"({key})" in text
@@ -97,7 +98,7 @@ def test_report_and_json_line(quick_result):
 
 
 def test_cli_bench_json_prints_exactly_one_json_line(capsys):
-    code = main(["bench", "--quick", "--json", "--sizes", "40,80", "--periods", "4,4", "--detection", "certified",
+    code = main(["bench", "--quick", "--json", "--sizes", "40,80", "--periods", "4,4", "--detection", "grid",
                  "--extreme", "0", "--settling", "0,0,0", "--no-study"])
     assert code == 0
     lines = capsys.readouterr().out.strip().splitlines()
@@ -105,7 +106,7 @@ def test_cli_bench_json_prints_exactly_one_json_line(capsys):
     parsed = json.loads(lines[0])
     assert parsed["settings"]["sizes"] == [40, 80]
     assert parsed["settings"]["transient_periods"] == 4
-    assert parsed["settings"]["detection"] == "certified"
+    assert parsed["settings"]["detection"] == "grid"
     assert parsed["extreme"] is None and parsed["study"] is None
 
 

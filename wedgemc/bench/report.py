@@ -207,8 +207,9 @@ def format_report(result: dict[str, Any]) -> str:
                    f"2-period window {bd['engine_without_window_stats_ns_per_step']:.2f}; window statistics "
                    f"{bd['window_stats_ns_per_window_step']:+.2f} per window step")
         out.append(f"  one closed-form evaluation {w['closed_form_ns']:.1f} ns; one event "
-                   f"{w['sizes'][-1]['ns_per_event']:.0f} ns = {w['event_in_closed_forms']:.1f} closed-form "
-                   f"evaluations;  scaling N={w['scaling_sizes'][1]} vs N={w['scaling_sizes'][0]}: "
+                   f"{w['event_in_closed_forms']:.1f} closed-form evaluations (counted by the kernel; its time above "
+                   f"the roofline {w['sizes'][-1]['ns_per_event']:.0f} ns = {w['event_time_in_closed_forms']:.1f} "
+                   f"evaluations' worth);  scaling N={w['scaling_sizes'][1]} vs N={w['scaling_sizes'][0]}: "
                    f"{w['scaling']:.3f}x per instance-period;  peak RSS so far {w['peak_rss_bytes'] / GIB:.2f} GiB")
         statuses = ", ".join(f"{k} {v}" for k, v in w["sizes"][-1]["statuses"].items())
         out.append(f"  statuses at N={w['sizes'][-1]['n']} (fixed transient, possibly slow transients): {statuses}")

@@ -219,7 +219,8 @@ def time_baseline(which: str, prepared: pd.DataFrame, integrate, classify, auto_
 
 def _engine_pass(engine, prepared: pd.DataFrame,
                  classify_rows: bool = True) -> tuple[float, float, float, dict, np.ndarray]:
-    """Kernel seconds (wall and CPU), classification seconds, result columns, window events per row."""
+    """Kernel seconds (wall and CPU), classification seconds, result columns, and per row the
+    window events and the run's closed-form evaluations (columns 0 and 1)."""
     import taichi as ti
 
     from wedgemc.contract.records import KernelFlag
@@ -236,7 +237,8 @@ def _engine_pass(engine, prepared: pd.DataFrame,
         ti.sync()
         t1 = time.perf_counter()
         kernel_cpu += time.process_time() - cpu0
-        events.append(records.flags[:, KernelFlag.EVENTS].astype(np.int64))
+        events.append(np.column_stack([records.flags[:, KernelFlag.EVENTS],
+                                       records.flags[:, KernelFlag.CLOSED_FORMS]]).astype(np.int64))
         if classify_rows:
             for name, values in classifier.classify_batch(records, batch).items():
                 columns.setdefault(name, []).extend(values)
@@ -267,7 +269,9 @@ def run_workload(key: str, sizes: Sequence[int], integrate, classify, arch: str,
                                                  "record_periods": periods}), classify, arch=arch,
                             batch_size=len(small))
     counted = _engine_pass(counting, small, classify_rows=False)[-1]
-    events_per_ip = float(counted.sum()) / (len(small) * periods)
+    events_per_ip = float(counted[:, 0].sum()) / (len(small) * periods)
+    # Counted by the kernel (one segment at one time), over the same whole-run window.
+    closed_forms_per_event = float(counted[:, 1].sum()) / max(1.0, float(counted[:, 0].sum()))
     # Cost of the window statistics: the same run with a 2-period window.
     short = TaichiEngine(IntegrateSettings(**{**integrate.as_dict(), "transient_periods": periods - 2,
                                               "record_periods": 2}), classify, arch=arch, batch_size=len(small))
@@ -311,7 +315,8 @@ def run_workload(key: str, sizes: Sequence[int], integrate, classify, arch: str,
         "engine_vs_scipy": last["engine_rate"] / baselines["scipy"]["rate"],
         "engine_vs_reference": last["engine_rate"] / baselines["reference"]["rate"],
         "engine_vs_roofline": last["engine_vs_roofline"],
-        "event_in_closed_forms": last["ns_per_event"] / closed_form_ns,
+        "event_in_closed_forms": closed_forms_per_event,
+        "event_time_in_closed_forms": last["ns_per_event"] / closed_form_ns,
         "scaling": (last["kernel_s"] / last["n"]) / (prev["kernel_s"] / prev["n"]),
         "scaling_sizes": [prev["n"], last["n"]],
         "breakdown": {
@@ -410,7 +415,7 @@ def _million_child(spec: dict[str, Any]) -> dict[str, Any]:
 def run_benchmark(arch: str = "cpu", sizes: Sequence[int] = DEFAULT_SIZES, periods: Sequence[int] = DEFAULT_PERIODS,
                   quick: bool = False, progress: Progress | None = None, subsets: tuple[int, int] = (10, 10),
                   million: int | None = None, workloads: Sequence[str] = tuple(WORKLOADS),
-                  seed: int = 0, detection: str = "grid", sweep: Sequence[int] | None = None,
+                  seed: int = 0, detection: str = "certified", sweep: Sequence[int] | None = None,
                   extreme: int | None = None, settling: Sequence[int] | None = None,
                   study: bool = True) -> dict[str, Any]:
     """Run the benchmark and return every figure (the JSON object of ``wedgemc bench``).
