@@ -23,10 +23,12 @@ OMEGA = 6.0
 CASES = load_cases()
 
 
+@pytest.mark.parametrize("detection", ["grid", "certified"])
 @pytest.mark.parametrize("case", CASES, ids=[c.case_id for c in CASES])
-def test_certified_kernel_reproduces_golden_events(case):
-    """The same golden summaries and events as the grid (jumps land on grid points only)."""
-    integrate = dataclasses.replace(case.integrate, detection="certified")
+def test_both_detections_reproduce_golden_events(case, detection):
+    """Both detections give the golden summaries and events (certified jumps land on grid
+    points only; the default is certified, so this keeps the grid covered too)."""
+    integrate = dataclasses.replace(case.integrate, detection=detection)
     result = simulate(case.params, case.initial, engine="taichi", integrate=integrate, classify=case.classify)
     assert_matches_golden(case, result.summary, result.last_period_events())
 
@@ -36,7 +38,7 @@ def test_kernel_grazing_double_crossing_is_found_by_certified_only(rise):
     """A dip of the gap inside one detection step: the grid kernel steps over it, the certified
     kernel stops at its first crossing, where the certified reference does."""
     params = Parameters.from_preset("generic", Omega=OMEGA)
-    integrate = IntegrateSettings(transient_periods=0, record_periods=2, steps_per_period=8)
+    integrate = IntegrateSettings(transient_periods=0, record_periods=2, steps_per_period=8, detection="grid")
     step = integrate_reference(params, InitialState(), integrate).detection_step
     initial = grazing_start(params, step, depth=1e-6, rise=rise)
     grid = simulate(params, initial, engine="taichi", integrate=integrate).events

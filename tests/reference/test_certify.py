@@ -203,7 +203,7 @@ def grazing_start(params: Parameters, step: float, depth: float, rise: float) ->
 @pytest.mark.parametrize("rise", [0.07, 0.09, 0.11])
 def test_grazing_double_crossing_inside_one_step_is_found_by_certified_only(rise):
     params = Parameters.from_preset("generic", Omega=OMEGA)
-    integrate = IntegrateSettings(transient_periods=0, record_periods=2, steps_per_period=8)
+    integrate = IntegrateSettings(transient_periods=0, record_periods=2, steps_per_period=8, detection="grid")
     step = integrate_reference(params, InitialState(), integrate).detection_step
     initial = grazing_start(params, step, depth=1e-6, rise=rise)
     grid = integrate_reference(params, initial, integrate)

@@ -313,7 +313,7 @@ def test_full_config_round_trip(tmp_path):
     assert data["integrate"] == {"transient_periods": 100, "max_periods": 5000, "record_periods": 16,
                                  "steps_per_period": 256, "max_steps_per_period": 16384, "v_stick_tol": 1e-5,
                                  "max_events_per_period": 20000,
-                                 "detection": "grid"}
+                                 "detection": "certified"}
     assert data["classify"] == {"max_period": 8, "periodicity_tol": 1e-6, "refine": False, "accelerate": False}
     assert data["atlas"] == {"axes": ["theta", "mu"], "bins": [20, 10], "confidence": 0.95}
     assert data["report"] == {"stuck_free_threshold": 0.05}

@@ -36,7 +36,10 @@ geometrically* when those block maxima are finite, strictly decreasing, fall by 
 :data:`MIN_TOTAL_DECAY` overall, and no block decays less than half as fast (in log) as the
 average (:func:`geometric_decay`). Its per-period factor is
 ``(M_last / M_first) ** (1 / (B (k - 1)))``. Chaotic and quasi-periodic motion gives
-block maxima that stay put, so it is never taken for a slow transient.
+block maxima that stay put, so it is rarely taken for a slow transient: only when its kept
+block maxima happen to fall strictly and steadily (independent random states do so about
+once in 1000 sequences, ``tests/reference/test_settling.py``), and then the row ends
+``converging``, never ``periodic`` (that needs the tolerance itself).
 
 No decay: an early end. Once :data:`NO_DECAY_BLOCKS` blocks are complete, the transient
 ends at the first completed block after which the mismatch may decay at no ``q``
