@@ -64,7 +64,10 @@ def one_launch(kernels, consts, settings):
     return out
 
 
-def chunked(kernels, consts, chunk: int, settings):
+def chunked(kernels, consts, chunk: int, settings, indexed: bool = False):
+    """The run in launches of ``chunk`` periods over the unfinished rows: compacted copies of
+    them (last first, so every row moves), or (``indexed``) their indices into the full arrays,
+    as :class:`wedgemc.engine.ensemble.TaichiEngine` launches them."""
     n = len(consts)
     out = buffers(kernels, n, settings)
     real = np.zeros((n, len(kernels.REAL_STATE_FIELDS)))
@@ -72,13 +75,22 @@ def chunked(kernels, consts, chunk: int, settings):
     running = kernels.INT_STATE_FIELDS.index("running")
     active = np.arange(n)
     start = 0
+    while len(active) and indexed:
+        rows = np.ascontiguousarray(active[::-1], dtype=np.int32)
+        kernels.integrate_chunk(len(rows), rows, first_period(settings), settings.record_periods,
+                                settings.max_events_per_period, start, chunk, real, ints, consts,
+                                *(out[name] for name in KERNEL_OUTPUTS), *rule_args(settings),
+                                *(out[name] for name in SETTLING))
+        active = active[ints[active, running] != 0]
+        start += chunk
+        assert start < 10 * (first_period(settings) + settings.max_periods + settings.record_periods)
     while len(active):
         # Compact: the unfinished rows, last first, so every row moves between launches.
         rows = active[::-1]
         part = {name: np.ascontiguousarray(array[rows]) for name, array in out.items()}
         r, i = np.ascontiguousarray(real[rows]), np.ascontiguousarray(ints[rows])
-        kernels.integrate_chunk(len(rows), first_period(settings), settings.record_periods,
-                                settings.max_events_per_period, start, chunk, r, i,
+        kernels.integrate_chunk(len(rows), np.arange(len(rows), dtype=np.int32), first_period(settings),
+                                settings.record_periods, settings.max_events_per_period, start, chunk, r, i,
                                 np.ascontiguousarray(consts[rows]), *(part[name] for name in KERNEL_OUTPUTS),
                                 *rule_args(settings), *(part[name] for name in SETTLING))
         for name, array in out.items():
@@ -90,11 +102,12 @@ def chunked(kernels, consts, chunk: int, settings):
     return out, start
 
 
+@pytest.mark.parametrize("indexed", [False, True])
 @pytest.mark.parametrize("settings, chunk", [(FIXED, 1), (FIXED, 5), (FIXED, 64), (AUTO, 1), (AUTO, 7)])
-def test_chunked_run_equals_one_launch(kernels, instances, settings, chunk):
+def test_chunked_run_equals_one_launch(kernels, instances, settings, chunk, indexed):
     consts = np.ascontiguousarray(layout.pack_instances(instances, settings))
     whole = one_launch(kernels, consts, settings)
-    cut, periods = chunked(kernels, consts, chunk, settings)
+    cut, periods = chunked(kernels, consts, chunk, settings, indexed)
     for name in OUTPUTS:
         assert np.array_equal(whole[name], cut[name], equal_nan=True), name
     if chunk == 1 and not settings.auto_transient:

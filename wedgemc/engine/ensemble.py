@@ -122,7 +122,7 @@ class TaichiEngine:
         if self.rule is None:
             self._launch_fixed(0, consts)
         else:
-            self._launch_chunk(0, consts, 0)
+            self._launch_chunk(np.zeros(1, np.int32), 0, consts, 0)
 
     def _launch_fixed(self, n: int, consts: np.ndarray) -> None:
         b, st = self._buffers, self._settling
@@ -133,33 +133,28 @@ class TaichiEngine:
                 *(st[name] for name in SETTLING))
             self.kernels.ti.sync()
 
-    def _launch_chunk(self, active: int, consts: np.ndarray, start: int) -> None:
+    def _launch_chunk(self, rows: np.ndarray, active: int, consts: np.ndarray, start: int) -> None:
         with CLOCK.measure("kernel"):
             self.kernels.integrate_chunk(
-                active, 0, self.integrate.record_periods, self.integrate.max_events_per_period, start,
+                active, rows, 0, self.integrate.record_periods, self.integrate.max_events_per_period, start,
                 self.chunk_periods, self._state["real_state"], self._state["int_state"], consts,
                 *(self._buffers[name] for name in OUTPUTS), *self._rule_args(),
                 *(self._settling[name] for name in SETTLING))
             self.kernels.ti.sync()
 
     def _run_chunked(self, n: int, consts: np.ndarray) -> None:
-        """Launch chunks of periods over the running rows, compacting them to the front."""
-        rows = [consts, *self._buffers.values(), *self._state.values(), *self._settling.values()]
+        """Launch chunks of periods over the running rows only (their indices, so no row of the
+        large output arrays ever moves)."""
         running_column = self.kernels.INT_STATE_FIELDS.index("running")
-        order = np.arange(n)  # order[k]: the batch row now held in row k
+        rows = np.arange(n, dtype=np.int32)
         active, start = n, 0
         last_period = self.integrate.max_periods + self.integrate.record_periods + 8  # CLOSING_PERIODS, and more
         while active and start <= last_period:
-            self._launch_chunk(active, consts, start)
+            self._launch_chunk(rows, active, consts, start)
             start += self.chunk_periods
-            running = self._state["int_state"][:active, running_column] != 0
+            running = self._state["int_state"][rows[:active], running_column] != 0
             if running.all():
                 continue
-            perm = np.concatenate([np.flatnonzero(running), np.flatnonzero(~running)])
-            for array in rows:
-                array[:active] = array[:active][perm]
-            order[:active] = order[:active][perm]
-            active = int(running.sum())
-        inverse = np.argsort(order)
-        for array in rows[1:]:
-            array[:n] = array[:n][inverse]
+            kept = rows[:active][running]
+            rows[:len(kept)] = kept
+            active = len(kept)

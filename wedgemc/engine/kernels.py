@@ -545,6 +545,7 @@ def integrate_instances(
 @ti.kernel
 def integrate_chunk(
     n: ti.i32,
+    rows: ti.types.ndarray(dtype=ti.i32, ndim=1),
     first_period: ti.i32,
     record_periods: ti.i32,
     max_events_per_period: ti.i32,
@@ -573,17 +574,19 @@ def integrate_chunk(
     settle_ranges: ti.types.ndarray(dtype=ti.f64, ndim=3),
     settle_q: ti.types.ndarray(dtype=ti.f64, ndim=3),
 ):
-    """Forcing periods ``start_period`` .. ``start_period + periods - 1`` of instances 0..n-1.
+    """Forcing periods ``start_period`` .. ``start_period + periods - 1`` of the instances in
+    rows ``rows[0 .. n-1]`` of every array.
 
     Same outputs as :func:`integrate_instances`, bit for bit, however the run is cut: the
     first chunk (``start_period == 0``) starts every instance, later ones resume the state
     saved in ``real_state``/``int_state`` (columns ``REAL_STATE_FIELDS``/``INT_STATE_FIELDS``)
     and the settling buffers of the same rows, with the output arrays of the earlier chunks.
     An instance whose run ended has ``int_state[i, INT_STATE_FIELDS.index("running")] == 0``
-    and its flags set; later chunks leave it alone. Rows may be reordered (compacted)
-    between chunks together with every array.
+    and its flags set; later chunks leave it alone. Between chunks the caller passes only the
+    unfinished rows in ``rows`` (nothing is moved: the output arrays are large).
     """
-    for i in range(n):
+    for k in range(n):
+        i = rows[k]
         rule = settling_rule(auto, q_max, max_periods, block_length, tol, settle_q)
         inst = load_instance(consts, i, first_period, record_periods, max_events_per_period)
         st = InstanceState()
