@@ -3,7 +3,7 @@
 - The settling verdict decoded on the host equals the reference tracker's ``outcome`` on
   the same tracker state (contraction, best period, periods needed).
 - The instance table does not depend on the batch size, on the periods per launch
-  (rows are compacted between launches) or on the CPU thread count (child processes).
+  (only the unfinished rows are launched again) or on the CPU thread count (child processes).
 - Kernel and reference agree on ``transient_used`` and on status and structure of the
   settled rows. Both see the same rule on states equal to round-off (~1e-15); the x1 range
   of the scale is sampled by propagators in the kernel and by the closed form in the
@@ -81,7 +81,7 @@ def test_result_does_not_depend_on_batch_or_chunk(instances, kernel_table, monke
     from wedgemc.engine import ensemble
 
     assert kernel_table["transient_used"].nunique() > 3  # the instances end their transients apart
-    monkeypatch.setattr(ensemble, "CHUNK_PERIODS", 5)
+    monkeypatch.setattr(ensemble, "CPU_CHUNK_PERIODS", 5)  # launches of 5 periods, not one
     engine = TaichiEnsembleEngine(AUTO, CLASSIFY, batch_size=7)
     small, _, _ = engine.run(instances)
     pd.testing.assert_frame_equal(pd.DataFrame(small)[list(RESULT_COLUMNS)], kernel_table[list(RESULT_COLUMNS)])

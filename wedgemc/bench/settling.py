@@ -185,7 +185,10 @@ def run_settling_benchmark(omega8_n: int, random_n: int, quickstart_n: int, seed
     ``integrate``: the auto runs' settings (default: all defaults; the bench passes its detection)."""
     integrate = integrate or IntegrateSettings()
     warm = generic_table(2, seed, omega=8.0)
+    # Both kernels (the chunked one of the auto runs, the one-launch one of the fixed
+    # transients) are compiled or loaded here, so no timing below includes it.
     timed_run(warm, integrate, ClassifySettings())
+    timed_run(warm, replace(integrate, transient_periods=2, record_periods=2), ClassifySettings())
     out: dict[str, Any] = {"command": (f"python -m wedgemc.bench.settling --omega8 {omega8_n} --random {random_n} "
                                        f"--quickstart {quickstart_n} --seed {seed} --longer {longer}")}
     if omega8_n:

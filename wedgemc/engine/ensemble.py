@@ -33,8 +33,11 @@ def mapping_capacity(classify: ClassifySettings) -> int:
     return int(min(4096, max(256, 32 * classify.max_period)))
 
 
-#: Forcing periods per launch of an ``"auto"`` transient; the unfinished rows are compacted between launches.
+#: Forcing periods per launch of an ``"auto"`` transient on a GPU; only the unfinished rows are
+#: launched again, so a warp does not wait for its slowest thread's instance.
 CHUNK_PERIODS = 64
+#: The same on the CPU: ``None``, one launch for the whole run (see :class:`TaichiEngine`).
+CPU_CHUNK_PERIODS: int | None = None
 
 
 def settling_rule(integrate: IntegrateSettings, classify: ClassifySettings) -> SettlingRule:
@@ -59,10 +62,15 @@ class TaichiEngine:
 
     A fixed transient is one launch per batch. An ``"auto"`` transient runs in launches of
     ``chunk_periods`` forcing periods (:func:`wedgemc.engine.kernels.integrate_chunk`);
-    between launches the rows still running are moved to the front and only they are
-    launched again, so a few slow instances never hold the batch. Every row's result is
-    the same whatever the chunking, the batch or the thread count (each row's state is
-    saved exactly between launches; tests/engine/test_settling_kernel.py).
+    between launches only the rows still running are launched again, so a few slow
+    instances never hold the batch. On a GPU that takes chunks (:data:`CHUNK_PERIODS`: a
+    warp waits for its slowest thread); on the CPU the default is one launch for the whole
+    run, because the kernel's loop hands out one row at a time to each thread, so a slow row
+    holds only its own thread, while every launch boundary would make all threads wait for
+    the slowest row of the chunk (measured: 1000 random generic rows, 1.7 s in one launch,
+    2.6 s in chunks of 64 periods). Every row's result is the same whatever the chunking,
+    the batch or the thread count (each row's state is saved exactly between launches;
+    tests/engine/test_chunked.py, tests/engine/test_settling_kernel.py).
     """
 
     def __init__(self, integrate: IntegrateSettings, classify: ClassifySettings, arch: str = "cpu",
@@ -74,7 +82,11 @@ class TaichiEngine:
         self.integrate = integrate
         self.classify = classify
         self.batch_size = batch_size
-        self.chunk_periods = max(1, int(CHUNK_PERIODS if chunk_periods is None else chunk_periods))
+        if chunk_periods is None:
+            chunk_periods = CHUNK_PERIODS if arch != "cpu" else CPU_CHUNK_PERIODS
+        if chunk_periods is None:
+            chunk_periods = integrate.max_periods + integrate.record_periods + 8  # CLOSING_PERIODS, and more
+        self.chunk_periods = max(1, int(chunk_periods))
         self.event_capacity = max(1, event_capacity)
         self.record_events = event_capacity > 0
         self.rule = settling_rule(integrate, classify) if integrate.auto_transient else None

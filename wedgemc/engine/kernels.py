@@ -529,6 +529,7 @@ def integrate_instances(
     ``auto != 0``: the transient ends by the settling rule (``first_period`` unused), whose
     state is left in the ``settle_*`` buffers (column 3 of ``settle_ints``: the first period
     of the record window); ``auto == 0``: a fixed transient of ``first_period`` periods."""
+    ti.loop_config(block_dim=1)  # one row per task, as in integrate_chunk
     for i in range(n):
         rule = settling_rule(auto, q_max, max_periods, block_length, tol, settle_q)
         inst = load_instance(consts, i, first_period, record_periods, max_events_per_period)
@@ -585,6 +586,9 @@ def integrate_chunk(
     and its flags set; later chunks leave it alone. Between chunks the caller passes only the
     unfinished rows in ``rows`` (nothing is moved: the output arrays are large).
     """
+    # One row per task: rows cost very different amounts (a stuck row, a chattering one), and
+    # with coarse blocks one CPU thread would wait for another's slow rows.
+    ti.loop_config(block_dim=1)
     for k in range(n):
         i = rows[k]
         rule = settling_rule(auto, q_max, max_periods, block_length, tol, settle_q)
