@@ -188,20 +188,20 @@ def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Prop
     once where the Taylor bound proves every event function free of a crossing
     (:func:`try_jump`); the steps it cannot prove are taken one by one as before."""
     hint = JUMP_LEVELS
-    if sc.free != 0:
-        while k < inst.n_steps:
-            if sc.jumps != 0:
-                level = try_jump(sc, inst, prev, k, hint, consts, extremes, i)
-                if level > 0:
-                    k += 1 << level
-                    hint = level + 1
-                    continue
-                hint = 1
-            pa = propagate(m_a, prev.xa, prev.va, prev.cos, prev.sin)
+    while k < inst.n_steps:  # one loop for both modes: one call site of try_jump (compile time)
+        if sc.jumps != 0:
+            level = try_jump(sc, inst, prev, k, hint, consts, extremes, i)
+            if level > 0:
+                k += 1 << level
+                hint = level + 1
+                continue
+            hint = 1
+        pa = propagate(m_a, prev.xa, prev.va, prev.cos, prev.sin)
+        rot = rotate(inst, prev.cos, prev.sin)
+        if sc.free != 0:
             pb = propagate(m_b, prev.xb, prev.vb, prev.cos, prev.sin)
             f1 = pa[0] - pb[0]
             d1 = pa[1] - pb[1]
-            rot = rotate(inst, prev.cos, prev.sin)
             if sc.certified == 0:
                 if candidate(f1, prev.d1, d1):
                     break
@@ -221,39 +221,24 @@ def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Prop
                 observe(extremes, i, pa[0], pa[0], aa, aa)
                 prev.aa = aa
                 prev.ja = ja
-            prev.sin = rot[1]
-            prev.cos = rot[0]
-            prev.xa = pa[0]
-            prev.va = pa[1]
             prev.xb = pb[0]
             prev.vb = pb[1]
             prev.f1 = f1
             prev.d1 = d1
-            k += 1
-    else:
-        while k < inst.n_steps:
-            if sc.jumps != 0:
-                level = try_jump(sc, inst, prev, k, hint, consts, extremes, i)
-                if level > 0:
-                    k += 1 << level
-                    hint = level + 1
-                    continue
-                hint = 1
-            pa = propagate(m_a, prev.xa, prev.va, prev.cos, prev.sin)
-            rot = rotate(inst, prev.cos, prev.sin)
+        else:
             aa = accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
             f = event_values(sc, inst, pa[0], pa[1], aa, 0.0, 0.0, rot[0], rot[1])
             if candidate(f[0], prev.d1, f[1]) or candidate(f[2], prev.d2, f[3]):
                 break
-            prev.xa = pa[0]
-            prev.va = pa[1]
-            prev.cos = rot[0]
-            prev.sin = rot[1]
             prev.f1 = f[0]
             prev.d1 = f[1]
             prev.f2 = f[2]
             prev.d2 = f[3]
-            k += 1
+        prev.xa = pa[0]
+        prev.va = pa[1]
+        prev.cos = rot[0]
+        prev.sin = rot[1]
+        k += 1
     return k
 
 
