@@ -7,9 +7,11 @@ key, the bad value and what is allowed), 1 runtime failure.
 from __future__ import annotations
 
 import argparse
+import atexit
 import importlib
 import os
 import sys
+import threading
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
@@ -148,6 +150,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         CLOCK.take_start_mark()  # a mark a command did not use must not reach a later run_study
 
 
+def console_main() -> None:
+    """Entry point of the ``wedgemc`` console script: :func:`main`, then a quick exit.
+
+    When :func:`main` has returned, every file of the command is written, fsynced and closed
+    (:mod:`wedgemc.contract.atomic`), so the interpreter's own tear-down (freeing Taichi's
+    runtime and ~1500 modules one by one: 0.3-0.5 s) does nothing for the user. The streams
+    are flushed and the exit handlers run, then the process ends with :func:`os._exit`; with
+    another non-daemon thread still alive the exit is the ordinary one (it waits for it).
+    """
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more can reach the reader
+            pass
+    if any(thread is not threading.main_thread() and not thread.daemon for thread in threading.enumerate()):
+        sys.exit(code)
+    atexit._run_exitfuncs()  # what the interpreter would run at exit (Taichi's temporary files, logging)
+    os._exit(code)
+
+
 def _run_command(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -189,4 +212,4 @@ def _discard_stdout() -> None:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    console_main()

@@ -8,6 +8,7 @@ an error, because ``ti.init`` again would reset every compiled kernel and field.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import io
 import os
@@ -70,7 +71,20 @@ def ensure_taichi(arch: str = "cpu", cpu_threads: int = 0):
                               "to Taichi", "Use --arch cpu (or execution.arch = 'cpu'), or run on a machine "
                               "with an NVIDIA GPU and its driver.")
         _started = arch
+        atexit.register(_finalize_taichi, ti)
         return ti
+
+
+def _finalize_taichi(ti) -> None:
+    """Finalize Taichi's program at exit (``ti.reset``): that is when Taichi writes the kernels it
+    compiled to its offline cache. Done here, as an exit handler, so that a process that skips the
+    interpreter's tear-down (:func:`wedgemc.cli.console_main`) keeps its compilation for the next run."""
+    global _started
+    _started = None
+    try:
+        ti.reset()
+    except Exception:  # at exit: nothing is left to report it to, and the results are already written
+        pass
 
 
 def started_arch() -> str | None:

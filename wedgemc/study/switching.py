@@ -43,6 +43,9 @@ METADATA_KEY = b"wedgemc_switching"
 SWITCHING_SCHEMA = annotate(pa.schema([pa.field(c.name, ARROW_TYPES[c.dtype], nullable=False) for c in SWITCHING]),
                             SWITCHING)
 SWITCHING_COLUMNS: tuple[str, ...] = tuple(SWITCHING_SCHEMA.names)
+#: Columns with few distinct values, dictionary-encoded in the file. The floats (event times, states)
+#: are nearly all distinct: trying a dictionary on them cost ~3x the write time and made the file larger.
+DICTIONARY_COLUMNS: tuple[str, ...] = ("event", "label", "period")
 
 
 def switching_enabled(config: Any) -> bool:
@@ -63,11 +66,13 @@ def initial_mode(config: Any) -> str:
 # --------------------------------------------------------------------------- files
 def write_switching_shard(events: pd.DataFrame, path: str | Path, identity: dict[str, Any]) -> Path:
     """Write one switching shard atomically with ``identity`` (plus counts) in its metadata."""
-    arrays = [pa.array(events[name].to_numpy(), type=SWITCHING_SCHEMA.field(name).type)
-              for name in SWITCHING_COLUMNS]
+    # From the columns themselves (not ``to_numpy``): an Arrow-backed string column is taken as it is,
+    # not converted to Python strings and back.
+    arrays = [pa.array(events[name], type=SWITCHING_SCHEMA.field(name).type) for name in SWITCHING_COLUMNS]
     meta = {METADATA_KEY: json.dumps(dict(identity), sort_keys=True).encode()}
     table = pa.Table.from_arrays(arrays, schema=SWITCHING_SCHEMA.with_metadata(meta))
-    return atomic_write(path, lambda stream: pq.write_table(table, stream, compression="zstd"))
+    return atomic_write(path, lambda stream: pq.write_table(table, stream, compression="zstd",
+                                                             use_dictionary=list(DICTIONARY_COLUMNS)))
 
 
 def read_switching_identity(path: str | Path) -> dict[str, Any] | None:
