@@ -16,7 +16,7 @@ from tests.support.study_kit import ENGINE, make_config, study_data, write_confi
 from wedgemc.commands.study import _add_report_time
 from wedgemc.contract.timing import MEASURED_PHASES, SPLIT_KEYS, PhaseClock
 from wedgemc.study.manifest import MANIFEST_NAME
-from wedgemc.study.runner import format_summary, run_study
+from wedgemc.study.runner import format_summary, format_time_split, run_study
 
 ROOT = Path(__file__).resolve().parents[2]
 SLACK = 0.01  # the rounding of every entry to 1 ms
@@ -93,3 +93,42 @@ def test_the_cli_says_it_compiles_unless_quiet(tmp_path, quiet):
     split = json.loads((tmp_path / "out" / MANIFEST_NAME).read_text())["runs"][-1]["time_split"]
     check_split(split)
     assert split["compile"] > 0  # this process launched the kernel first
+
+
+@pytest.fixture(scope="module")
+def adaptive_study(tmp_path_factory):
+    """A small ``[adaptive]`` study with ``[report]``, through the command's ``run_study`` (report included)."""
+    from tests.study.test_adaptive import adaptive_data
+    from wedgemc.commands.study import run_study as run_with_report
+    from wedgemc.study.config import parse_config
+
+    config = parse_config({**adaptive_data(adaptive={"budget": 160, "rounds": 2}), "report": {}})
+    folder = tmp_path_factory.mktemp("adaptive-split") / "out"
+    return config, folder, run_with_report(config, output=folder, engine=ENGINE, quiet=True)
+
+
+def test_an_adaptive_study_has_the_same_split(adaptive_study):
+    config, folder, summary = adaptive_study
+    manifest = json.loads((folder / MANIFEST_NAME).read_text())
+    assert len(manifest["adaptive"]["rounds"]) >= 2  # refinement rounds ran, and their shards count
+    split = manifest["runs"][-1]["time_split"]
+    check_split(split)
+    assert split == summary.time_split
+    assert split["report"] > 0  # [report] is in the split, as for a grid study
+    assert split["kernel"] == pytest.approx(sum(s["phases"]["kernel"] for s in manifest["shards"]), abs=SLACK)
+    assert split["total"] >= summary.seconds - SLACK
+    assert format_time_split(split) in format_summary(summary)
+
+
+def test_a_resumed_complete_adaptive_study_computes_and_compiles_nothing(adaptive_study):
+    from wedgemc.study.adaptive import run_adaptive_study
+
+    config, folder, _ = adaptive_study
+    again = run_adaptive_study(config, output=folder, resume=True, engine=ENGINE, quiet=True)
+    assert again.shards_computed == 0 and again.shards_kept > 0
+    split = again.time_split
+    assert list(split) == list(SPLIT_KEYS) and all(v >= 0.0 for v in split.values())
+    assert split["kernel"] == 0.0 and split["classification"] == 0.0
+    assert split["compile"] < 0.5  # no warm-up launch without a shard to compute
+    assert split["io"] > 0  # the replay reads the shards back for its leaf statistics
+    assert json.loads((folder / MANIFEST_NAME).read_text())["runs"][-1]["time_split"] == split

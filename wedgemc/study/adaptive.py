@@ -35,8 +35,8 @@ import json
 import sys
 import time
 import traceback
-from collections.abc import Iterator
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +54,7 @@ from wedgemc.atlas.leaves import (
 from wedgemc.atlas.shards import atomic_write, list_shards, read_shard_identity, shard_path, stray_temporary_files
 from wedgemc.atlas.verdicts import UNDETERMINED, fewest_to_certify
 from wedgemc.contract.columns import LEAVES, annotate_table
+from wedgemc.contract.timing import CLOCK
 from wedgemc.errors import ConfigError
 from wedgemc.simulation.engines import DEFAULT_ENGINE, engine_class
 from wedgemc.simulation.ensemble import prepare_table
@@ -252,7 +253,13 @@ def _fine_points(grid: LeafGrid, paths: list[Path], states: int = 1) -> np.ndarr
 # --------------------------------------------------------------------------- the study
 @dataclass
 class _Run:
-    """State of one ``run_adaptive_study`` call."""
+    """State of one ``run_adaptive_study`` call.
+
+    ``computed``, ``io_seconds`` and ``compile_seconds`` feed the run's time split
+    (:func:`wedgemc.study.runner.time_split`): the shards computed in this run, the seconds
+    of the runner's own files (manifest, shards read back for the leaf statistics, leaves,
+    atlas, basins) and of the kernel's first launch (before the first computed shard).
+    """
 
     config: StudyConfig
     folder: Path
@@ -263,10 +270,26 @@ class _Run:
     run: dict[str, Any]
     failures: list[ShardFailure]
     previous: dict[int, ShardRecord]
+    notify: Callable[[str], None] | None = None
+    computed: list[ShardRecord] = field(default_factory=list)
+    io_seconds: float = 0.0
+    compile_seconds: float = 0.0
+    compiled: bool = False
+
+    def timed_io(self, work: Callable[[], Any]) -> Any:
+        """``work()``, its seconds counted as the runner's I/O."""
+        started = time.perf_counter()
+        try:
+            return work()
+        finally:
+            self.io_seconds += time.perf_counter() - started
+
+    def write_manifest(self) -> None:
+        self.timed_io(self.manifest.write)
 
     def shard(self, shard: ShardRange, samples: pd.DataFrame) -> bool:
         """Keep a verified shard from disk or compute it; False when it failed."""
-        from wedgemc.study.runner import compute_shard
+        from wedgemc.study.runner import compute_shard, start_engine
 
         path = self.on_disk.pop(shard.index, None)
         if path is not None and _verified(self.config, self.manifest, path, shard):
@@ -276,6 +299,9 @@ class _Run:
             return True
         if path is not None:
             path.unlink(missing_ok=True)
+        if not self.compiled:  # the first shard this run computes: the kernel's first launch, measured alone
+            self.compiled = True
+            self.compile_seconds += start_engine(self.engine, self.config, self.notify, compile_kernel=True)
         try:
             record = compute_shard(self.config, self.folder, shard, engine=self.engine,
                                    sha256=self.manifest.config_sha256, progress=self.bar.update, samples=samples)
@@ -289,9 +315,10 @@ class _Run:
             print(f"wedgemc: {failure.describe()}", file=sys.stderr)
             return False
         self.manifest.add_shard(record)
+        self.computed.append(record)
         self.run["shards_computed"] += 1
         self.run["instances_computed"] += record.rows
-        self.manifest.write()
+        self.write_manifest()
         return True
 
 
@@ -334,8 +361,9 @@ def run_adaptive_study(config: StudyConfig, output: str | Path | None = None, *,
     A failed shard ends the refinement with a :class:`~wedgemc.study.runner.StudyError`
     (``--resume`` retries it).
     """
-    from wedgemc.study.runner import StudyError, StudySummary, start_engine
+    from wedgemc.study.runner import StudyError, StudySummary, start_engine, time_split
 
+    entered = CLOCK.take_start_mark() or time.perf_counter()
     assert config.adaptive is not None
     engine = engine or DEFAULT_ENGINE
     engine_class(engine).check_settings(config.integrate)
@@ -355,10 +383,12 @@ def run_adaptive_study(config: StudyConfig, output: str | Path | None = None, *,
     started = time.perf_counter()
     states = config.basins.initial_states if config.basins is not None else 1
     bar = make_progress(config.adaptive.budget * states, 0, progress, quiet, label=config.study.name)
-    state = _Run(config, folder, manifest, engine, on_disk, bar, run, [], previous)
+    notify = None if quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    state = _Run(config, folder, manifest, engine, on_disk, bar, run, [], previous, notify)
     try:
         with bar:
-            start_engine(engine, config)
+            state.compile_seconds += start_engine(engine, config)
+            startup = time.perf_counter() - entered - state.compile_seconds
             leaves, reason = _rounds(state, grid, per_cell, first)
     except BaseException:
         manifest.state = "interrupted"
@@ -374,17 +404,21 @@ def run_adaptive_study(config: StudyConfig, output: str | Path | None = None, *,
     paths = [folder / manifest.shards[i].path for i in sorted(manifest.shards)]
     atlas = None
     if paths:
+        aggregation_started = time.perf_counter()
         frame = leaf_table(config, grid, leaves, paths)
         _write_leaves(frame, grid, folder, config)
         if config.basins is not None:
             build_basins(config, folder, paths)  # before the atlas, which reads it
         atlas = build_atlas(config, folder, paths)
         manifest.atlas = str(atlas.relative_to(folder))
+        state.io_seconds += time.perf_counter() - aggregation_started
         manifest.adaptive.update(leaves=len(leaves), stopped=reason,
                                  verdicts={str(k): int(v) for k, v in frame["verdict"].value_counts().items()})
     manifest.state = "complete" if complete else "failed"
     run["finished"] = utc_now()
     manifest.finished = run["finished"] if complete else None
+    run["time_split"] = time_split(startup, state.compile_seconds, state.computed, state.io_seconds,
+                                   time.perf_counter() - entered)
     manifest.write()
     data = manifest.to_dict()
     summary = StudySummary(
@@ -394,7 +428,8 @@ def run_adaptive_study(config: StudyConfig, output: str | Path | None = None, *,
         shards_kept=max(len(manifest.shards) - run["shards_computed"], 0) if kept_before else 0,
         computed_instances=run["instances_computed"], seconds=time.perf_counter() - started, engine=engine,
         backend=config.execution.backend, atlas=atlas,
-        failed_shards=tuple({k: v for k, v in f.__dict__.items() if k != "traceback"} for f in state.failures))
+        failed_shards=tuple({k: v for k, v in f.__dict__.items() if k != "traceback"} for f in state.failures),
+        time_split=run["time_split"])
     if state.failures:
         raise StudyError(state.failures[0].describe() + f"; the refinement stopped in {folder} (fix the cause, "
                          "then run again with --resume)", summary)
@@ -417,7 +452,7 @@ def _rounds(state: _Run, grid: LeafGrid, per_cell: int, first: int) -> tuple[Lea
                        "shards": [s.index for s in shards]})
         manifest.instances = stop
         manifest.adaptive = {"rounds": rounds, "n_shards": next_shard + len(shards), "budget": config.adaptive.budget}
-        manifest.write()
+        state.write_manifest()
         for shard in shards:
             ok = state.shard(shard, samples.iloc[shard.start - start:shard.stop - start].reset_index(drop=True))
             if not ok:
@@ -426,9 +461,11 @@ def _rounds(state: _Run, grid: LeafGrid, per_cell: int, first: int) -> tuple[Lea
         paths = [state.folder / manifest.shards[i].path for i in sorted(manifest.shards)]
         if round_index == config.adaptive.rounds:
             break
-        plan = plan_round(grid, leaves, leaf_table(config, grid, leaves, paths), _fine_points(grid, paths, states),
-                          per_cell=per_cell, remaining=config.adaptive.budget - stop // states,
-                          families=config.adaptive.families)
+        # The leaf statistics read the shards back (I/O); planning on them is the rest.
+        frame = state.timed_io(lambda: leaf_table(config, grid, leaves, paths))
+        fine = state.timed_io(lambda: _fine_points(grid, paths, states))
+        plan = plan_round(grid, leaves, frame, fine, per_cell=per_cell,
+                          remaining=config.adaptive.budget - stop // states, families=config.adaptive.families)
         if plan.marked == 0 or (not plan.tasks and len(plan.leaves) == len(leaves)):
             reason = "decided" if not plan.stopped_by_budget else "budget"
             break

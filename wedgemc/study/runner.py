@@ -94,7 +94,8 @@ class StudySummary:
         launch on zero rows: compiling it, or loading it from Taichi's offline cache),
         ``kernel`` (the launches, synchronised), ``classification``, ``io`` (shard, manifest,
         atlas, basins and sensitivity files), ``report``, ``other`` (the rest: sampling,
-        packing, progress) and ``total``. Empty for an ``[adaptive]`` study.
+        packing, progress) and ``total``; an ``[adaptive]`` study has the same split (its leaf
+        statistics read the shards back: I/O).
     """
 
     name: str
