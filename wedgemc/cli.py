@@ -153,11 +153,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 def console_main() -> None:
     """Entry point of the ``wedgemc`` console script: :func:`main`, then a quick exit.
 
-    When :func:`main` has returned, every file of the command is written, fsynced and closed
-    (:mod:`wedgemc.contract.atomic`), so the interpreter's own tear-down (freeing Taichi's
-    runtime and ~1500 modules one by one: 0.3-0.5 s) does nothing for the user. The streams
-    are flushed and the exit handlers run, then the process ends with :func:`os._exit`; with
-    another non-daemon thread still alive the exit is the ordinary one (it waits for it).
+    When :func:`main` has returned, every file of the command is written and closed (data
+    files atomically and fsynced, :mod:`wedgemc.contract.atomic`), so the interpreter's own
+    tear-down (freeing Taichi's runtime and ~1500 modules one by one: 0.3-0.5 s) does nothing
+    for the user. The streams are flushed and the exit handlers run (Taichi writes its offline
+    cache, :func:`wedgemc.engine.runtime.ensure_taichi`), then the process ends with
+    :func:`os._exit`; with another non-daemon thread still alive the exit is the ordinary one
+    (it waits for that thread).
     """
     code = main()
     for stream in (sys.stdout, sys.stderr):
