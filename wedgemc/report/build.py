@@ -70,14 +70,6 @@ def build_report(folder: str | Path, config: StudyConfig | None = None) -> Repor
     if out.exists():
         shutil.rmtree(out)  # wedgemc's own folder: a rebuild leaves no stale figure behind
     out.mkdir(parents=True)
-    with style.png_writes_in_background():  # every figure is on disk before the page that shows it
-        report, page = _build(data, out)
-    atomic_write_text(report.index, page)
-    return report
-
-
-def _build(data: StudyData, out: Path) -> tuple[Report, str]:
-    """The figures of :func:`build_report` and the text of its page."""
     report = Report(index=out / INDEX_FILE)
     context = _context(data)
     fixed = {name: getattr(data.config.params, name) for name in ("mu", "theta", "Omega")
@@ -139,7 +131,8 @@ def _build(data: StudyData, out: Path) -> tuple[Report, str]:
     config_s.blocks.append(_provenance(data))
     page = render_page(f"wedgemc report — {data.manifest['name']}", _subtitle(data), _cards(data, shares),
                        _findings(data, shares), [s for s in sections if s.figures or s.blocks or s.paragraphs])
-    return report, page
+    atomic_write_text(report.index, page)
+    return report
 
 
 # --- parts -------------------------------------------------------------------------------------

@@ -12,16 +12,9 @@ figure of a report. The palette is colour-blind safe (Okabe-Ito / Tol).
 
 from __future__ import annotations
 
-import io
 import re
-import threading
-from collections.abc import Iterator
-from concurrent.futures import Future, ThreadPoolExecutor
-from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
-from matplotlib import image as mimage
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -156,40 +149,8 @@ def style_axes(ax) -> None:
     ax.xaxis.get_offset_text().set_fontsize(FONT_TICK)
 
 
-#: Per thread: the PNG writer of an open :func:`png_writes_in_background` block and its pending writes.
-_background = threading.local()
-
-
-@contextmanager
-def png_writes_in_background() -> Iterator[None]:
-    """Within the block, :func:`save_figure` in this thread draws each figure and leaves the PNG
-    compression and writing to one background thread (zlib runs without the GIL, so it overlaps
-    the drawing of the next figure). When the block ends every file is written; the first
-    failed write is raised then. Files and pixels are those of a direct ``savefig``.
-    """
-    if getattr(_background, "pool", None) is not None:  # nested: the outer block waits
-        yield
-        return
-    pool, pending = ThreadPoolExecutor(max_workers=1, thread_name_prefix="wedgemc-png"), []
-    _background.pool, _background.pending = pool, pending
-    try:
-        yield
-    finally:
-        _background.pool = _background.pending = None
-        pool.shutdown(wait=True)
-    for write in pending:
-        write.result()
-
-
-def _write_png(path: Path, pixels: np.ndarray) -> None:
-    # What ``savefig(format="png")`` does with the Agg buffer (FigureCanvasAgg.print_png).
-    mimage.imsave(path, pixels, format="png", origin="upper", dpi=DPI)
-
-
 def save_figure(fig: Figure, path: str | Path) -> Path:
     """Write ``fig`` as a PNG at :data:`DPI` and release its artists.
-
-    Inside :func:`png_writes_in_background` the file is complete when that block ends.
 
     Parameters
     ----------
@@ -205,17 +166,8 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    pool = getattr(_background, "pool", None)
     try:
-        if pool is None:
-            fig.savefig(path, dpi=DPI, format="png", facecolor="white")
-        else:
-            raw = io.BytesIO()
-            fig.savefig(raw, dpi=DPI, format="rgba", facecolor="white")
-            width, height = fig.canvas.get_width_height(physical=True)
-            pixels = np.frombuffer(raw.getbuffer(), np.uint8).reshape(height, width, 4)
-            future: Future = pool.submit(_write_png, path, pixels)
-            _background.pending.append(future)
+        fig.savefig(path, dpi=DPI, format="png", facecolor="white")
     finally:
         fig.clear()
     return path
