@@ -100,20 +100,54 @@ def test_root_finder_matches_reference(twins, batch):
         expected.append(NO_ROOT if root is None else root)
         scales_f.append((value, scale, hi - lo))
         rows.append((a, b, kind, [lo, hi, f_lo, f_hi, d_lo, d_hi, threshold, float(at_anchor), direction]))
-    out = np.zeros(len(rows))
-    for kind in (KIND_GAP, KIND_SPEED):  # one launch per kind
-        picked = [n for n, r in enumerate(rows) if r[2] == kind]
-        if not picked:
-            continue
-        got = np.zeros(len(picked))
-        twins.downward_crossings(kind, np.array([rows[n][0] for n in picked]), np.array([rows[n][1] for n in picked]),
-                                 np.array([rows[n][3] for n in picked]), got)
-        out[picked] = got
-    for got, want, (value, scale, width) in zip(out, expected, scales_f):
+    out = _kernel_crossings(twins, rows)
+    for (got, _, *state), want, (value, scale, width), row in zip(out, expected, scales_f, rows):
         assert (got == NO_ROOT) == (want == NO_ROOT), (got, want)
         if want != NO_ROOT:
             # Same crossing: equal times, or (ill-conditioned grazing) both where F is ~0.
             assert abs(got - want) <= 1e-10 * width or abs(value(got)) <= 1e-12 * scale, (got, want)
+        if not np.isnan(state[0]):
+            # The states handed on to re-anchoring equal the closed form at the root.
+            exact = Segment(*row[0]).state(got)
+            sx, sv, sa = scales(*row[0][:5], row[0][6], row[0][7], got)
+            for g, e, tol in zip(state, exact, (sx, sv, sa)):
+                assert abs(g - e) <= 1e-12 * tol + 1e-290, (state, exact)
+
+
+def _kernel_crossings(twins, rows):
+    """(time, evaluations, x1, v1, a1) per row of the kernel's first_downward_crossing."""
+    out = np.zeros((len(rows), 5))
+    for kind in (KIND_GAP, KIND_SPEED):  # one launch per kind
+        picked = [n for n, r in enumerate(rows) if r[2] == kind]
+        if not picked:
+            continue
+        got = np.zeros((len(picked), 5))
+        twins.downward_crossings(kind, np.array([rows[n][0] for n in picked]), np.array([rows[n][1] for n in picked]),
+                                 np.array([rows[n][3] for n in picked]), got)
+        out[picked] = got
+    return out
+
+
+@pytest.mark.parametrize("flight", [2e-5, 1e-4, 1e-3])
+def test_a_short_flight_costs_two_evaluations(twins, flight):
+    """The last flights of a chatter sequence: the gap leaves zero at the anchor with a small
+    rate and falls back long before the step ends. The step's only crossing is searched at
+    once (no evaluation at the maximum), from the Hermite start (by way of the quadratic)
+    with Halley's steps: one or two evaluations. From a regula-falsi start, with Newton
+    stalled by round-off, it took ~10."""
+    bolster = [2.0, 40.0, -1.0, 0.3, 1.35, 0.4, 0.01, 0.0]
+    wedge = [0.0, 0.0, 5.0, 0.0, 1.35, 0.4, 0.01, 0.0]  # pressed up: the gap's curvature is negative
+    rate = -0.5 * flight * (Segment(*bolster).state(0.0)[2] - 5.0)  # z = rate t + z'' t^2 / 2: root ~flight
+    bolster[7] = rate
+    value, slope = event_function(bolster, wedge, KIND_GAP, 1.0)
+    lo, hi = 0.0, 7e-3
+    row = (bolster, wedge, KIND_GAP, [lo, hi, value(lo), value(hi), slope(lo), slope(hi), -1e-14, 1.0, 1.0])
+    want = first_downward_crossing(value, slope, lo, hi, value(lo), value(hi), slope(lo), slope(hi), -1e-14, True)
+    got, evaluations, *state = _kernel_crossings(twins, [row])[0]
+    assert want is not None and abs(got - want) <= 1e-10 * hi  # the gap's round-off: ~1e-14
+    assert abs(got - flight) <= 0.05 * flight
+    assert evaluations <= 2, evaluations
+    assert not np.isnan(state[0])
 
 
 # ----------------------------------------------------------------------------- propagator

@@ -8,7 +8,7 @@ import taichi as ti
 
 from wedgemc.engine.advance import load_propagator, propagate, rotate
 from wedgemc.engine.closed_form import make_segment, segment_state
-from wedgemc.engine.events import first_downward_crossing
+from wedgemc.engine.events import NO_ROOT, first_downward_crossing, state_at
 from wedgemc.engine.kernel_state import Instance
 
 
@@ -27,8 +27,10 @@ def segment_states(coef: ti.types.ndarray(dtype=ti.f64, ndim=2), taus: ti.types.
 @ti.kernel
 def downward_crossings(kind: ti.i32, coef_a: ti.types.ndarray(dtype=ti.f64, ndim=2),
                        coef_b: ti.types.ndarray(dtype=ti.f64, ndim=2), step: ti.types.ndarray(dtype=ti.f64, ndim=2),
-                       out: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-    """The kernel's event root finder on one step per row.
+                       out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    """The kernel's event root finder on one step per row: ``out[r]`` = (time, evaluations,
+    and the bolster's x, v, a at the time from the root finder's last states, NaN where
+    they are not kept).
 
     ``step[r] = (lo, hi, f_lo, f_hi, d_lo, d_hi, threshold, at_anchor, direction)``; the
     event function is the gap of segments a and b (kind 0) or ``direction * v`` of a.
@@ -38,9 +40,17 @@ def downward_crossings(kind: ti.i32, coef_a: ti.types.ndarray(dtype=ti.f64, ndim
                              coef_a[r, 6], coef_a[r, 7])
         seg_b = make_segment(coef_b[r, 0], coef_b[r, 1], coef_b[r, 2], coef_b[r, 3], coef_b[r, 4], coef_b[r, 5],
                              coef_b[r, 6], coef_b[r, 7])
-        out[r] = first_downward_crossing(kind, seg_a, seg_b, step[r, 8], 0.0, 0.0, 0.0, 0.0, step[r, 0],
-                                         step[r, 1], step[r, 2], step[r, 3], step[r, 4], step[r, 5], step[r, 6],
-                                         ti.cast(step[r, 7], ti.i32))[0]
+        found = first_downward_crossing(kind, seg_a, seg_b, step[r, 8], 0.0, 0.0, 0.0, 0.0, step[r, 0],
+                                        step[r, 1], step[r, 2], step[r, 3], step[r, 4], step[r, 5], step[r, 6],
+                                        ti.cast(step[r, 7], ti.i32))
+        out[r, 0] = found.time
+        out[r, 1] = found.evaluations
+        for m in ti.static(range(3)):
+            out[r, 2 + m] = ti.math.nan
+        if found.at != NO_ROOT and found.time != NO_ROOT:
+            sa = state_at(seg_a, found, 0)
+            for m in ti.static(range(3)):
+                out[r, 2 + m] = sa[m]
 
 
 @ti.kernel

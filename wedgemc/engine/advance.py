@@ -26,9 +26,12 @@ from wedgemc.engine.closed_form import (
     segment_state,
 )
 from wedgemc.engine.certify import (
-    bolster_bounds, jump_level, provable_extent, segment_bound, sign_kept_level, step_proven,
+    bolster_bounds, flight_end_bracket, jump_level, provable_extent, segment_bound, sign_kept_level, step_proven,
 )
-from wedgemc.engine.events import NO_ROOT, find_root, first_downward_crossing, next_cosine_crossing
+from wedgemc.engine.events import (
+    NO_ROOT, Crossing, find_root, first_downward_crossing, next_cosine_crossing, no_crossing, state_at,
+    states_reusable,
+)
 from wedgemc.engine.layout import JUMP_LEVELS, PROPAGATOR_BLOCK
 from wedgemc.engine.kernel_state import (
     ACC_STICK, ACC_STUCK, ACC_WORK_DOWN, ACC_WORK_UP, CB, END_IMPACT, END_NONE, END_RELEASE_DOWN, END_RELEASE_UP,
@@ -251,8 +254,8 @@ def gap_curvature(sc: ti.template(), p: ti.template()) -> ti.f64:
 
 @ti.func
 def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
-                 nxt: ti.template(), threshold: ti.f64) -> Vec2:
-    """FREE, certified: ``(time, closed-form evaluations)`` of the first impact in a grid step whose end values show no candidate
+                 nxt: ti.template(), threshold: ti.f64) -> Crossing:
+    """FREE, certified: the first impact (time, closed-form evaluations in ``evaluations``) in a grid step whose end values show no candidate
     but which the Taylor bound cannot prove free (a grazing dip of the gap that the grid
     would step over); time NO_ROOT if none.
 
@@ -267,7 +270,7 @@ def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
     ca = gap_curvature(sc, prev)
     width = nxt.tau - prev.tau
     floor = width * GRAZING_FLOOR
-    root = NO_ROOT
+    root = no_crossing()
     closed_forms = 0.0
     n = 0
     while a < nxt.tau and n < GRAZING_TRIALS:
@@ -281,9 +284,9 @@ def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
         if not proven and candidate(value[0], da, value[1]):
             crossing = first_downward_crossing(KIND_GAP, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0,
                                                inst.gq, a, b, fa, value[0], da, value[1], threshold, 1)
-            closed_forms += 2.0 * crossing[1]
-            root = crossing[0]
-            if root != NO_ROOT:
+            closed_forms += 2.0 * crossing.evaluations
+            if crossing.time != NO_ROOT:
+                root = crossing
                 break
         if proven or candidate(value[0], da, value[1]) or b - a <= floor:
             a = b
@@ -294,7 +297,8 @@ def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
                 width *= 2.0
         else:
             width *= 0.5
-    return Vec2(root, closed_forms)
+    root.evaluations = closed_forms
+    return root
 
 
 @ti.func
@@ -397,15 +401,15 @@ def next_point(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Se
 
 @ti.func
 def locate_event(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
-                 nxt: ti.template(), first_step: ti.i32) -> Vec3:
-    """``(tau, END_*, closed-form evaluations)`` of the first event in ``(prev.tau, nxt.tau]``,
-    tau = NO_ROOT if none.
+                 nxt: ti.template(), first_step: ti.i32) -> Crossing:
+    """The first event in ``(prev.tau, nxt.tau]`` (time NO_ROOT if none; ``what`` its END_*
+    code; ``evaluations`` the closed forms spent).
 
     Impact (FREE) or zero velocity (STICK) first, then separation (STICK), which wins a tie
     as in the reference; one call site of the root finder (compile time).
     """
-    root = NO_ROOT
-    what = END_NONE
+    root = no_crossing()
+    root.what = END_NONE
     closed_forms = 0.0
     for which in range(2):
         kind_w = sc.kind_1
@@ -424,29 +428,43 @@ def locate_event(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
         if (which == 0 or sc.free == 0) and candidate(fn, dp, dn):
             crossing = first_downward_crossing(kind_w, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq,
                                                prev.tau, nxt.tau, fp, fn, dp, dn, -eps_w, first_step)
-            found = crossing[0]
-            closed_forms += (1.0 + ti.cast(sc.free, ti.f64)) * crossing[1]
-            if found != NO_ROOT and (root == NO_ROOT or found < root or (which == 1 and found == root)):
-                root = found
-                what = END_IMPACT
+            found = crossing.time
+            closed_forms += (1.0 + ti.cast(sc.free, ti.f64)) * crossing.evaluations
+            if found != NO_ROOT and (root.time == NO_ROOT or found < root.time or (which == 1 and found == root.time)):
+                root = crossing
+                root.what = END_IMPACT
                 if which == 1:
-                    what = END_SEPARATION
+                    root.what = END_SEPARATION
                 elif sc.free == 0:
-                    what = END_ZERO_VELOCITY
-    return Vec3(root, what, closed_forms)
+                    root.what = END_ZERO_VELOCITY
+    root.evaluations = closed_forms
+    return root
 
 
 @ti.func
-def end_of_step(sc: ti.template(), inst: ti.template(), seg_a: Segment, nxt: ti.template(), root: ti.f64,
+def end_of_step(sc: ti.template(), inst: ti.template(), seg_a: Segment, nxt: ti.template(), found: ti.template(),
                 phase_now: ti.f64) -> ScanPoint:
-    """The scanned body's state where the step's statistics end: the grid point, or the event."""
+    """The scanned body's state where the step's statistics end: the grid point, or the event
+    (from the root finder's last states where :func:`states_reusable`, else the closed form)."""
     p = ScanPoint(tau=nxt.tau, xa=nxt.xa, va=nxt.va, aa=nxt.aa, cos=nxt.cos, sin=nxt.sin)
-    if root != NO_ROOT:
-        sa = segment_state(seg_a, root)
-        p = ScanPoint(tau=root, xa=sa[0], va=sa[1], aa=sa[2], cos=ti.cos(phase_now + inst.omega * root),
-                      sin=ti.sin(phase_now + inst.omega * root))
+    if found.time != NO_ROOT:
+        sa = body_state(seg_a, found, 0, inst.h)
+        p = ScanPoint(tau=found.time, xa=sa[0], va=sa[1], aa=sa[2], cos=ti.cos(phase_now + inst.omega * found.time),
+                      sin=ti.sin(phase_now + inst.omega * found.time))
     p.ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, p.sin, p.va, p.aa)
     return p
+
+
+@ti.func
+def body_state(seg: Segment, found: ti.template(), body: ti.i32, h: ti.f64) -> Vec3:
+    """``(x, v, a)`` of body a (0) or b of segment ``seg`` at a root: from the root finder's
+    last states where :func:`states_reusable`, else by the closed form."""
+    out = Vec3(0.0, 0.0, 0.0)
+    if states_reusable(found, h):
+        out = state_at(seg, found, body)
+    else:
+        out = segment_state(seg, found.time)
+    return out
 
 
 @ti.func
@@ -471,8 +489,8 @@ def track_extremes(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b
         if changes:
             root = find_root(kind_x, 0, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq, prev.tau,
                              end.tau, left, right, 0.0, 0.0, 0)
-            sx = segment_state(seg_a, root[0])
-            closed_forms += root[2] + 1.0
+            closed_forms += root.evaluations + 1.0 - ti.cast(states_reusable(root, inst.h), ti.f64)
+            sx = body_state(seg_a, root, 0, inst.h)
             observe(extremes, i, sx[0], sx[0], sx[2], sx[2])
     return closed_forms
 
@@ -571,6 +589,7 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
     first_step = 1
     end_known = 0
     end_state = Vec4(0.0, 0.0, 0.0, 0.0)
+    event = no_crossing()  # the event's root, with the root finder's last states
     while True:
         if first_step == 0 and (sc.free != 0 or window == 0):
             k_start = k
@@ -584,40 +603,48 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
         if s_next <= s and k < inst.n_steps:
             k += 1
             continue
-        nxt = next_point(sc, inst, seg_a, seg_b, m_a, m_b, prev, first_step, s, s_next)
+        # FREE, certified, at contact: a flight that the bound proves to end inside the first
+        # step is searched in a bracket proven to hold its only crossing, with no grid value
+        # (the chatter's flights; certify.flight_end_bracket).
+        short = ti.Vector([-1.0, 0.0, 0.0])
+        if first_step != 0 and sc.certified != 0 and sc.free != 0 and prev.f1 == 0.0:
+            short = flight_end_bracket(prev.d1, gap_curvature(sc, prev), sc.bound_1, s_next - s)
+        nxt = ScanPoint(tau=short[0], f1=short[1], d1=short[2])
+        if short[0] < 0.0:
+            nxt = next_point(sc, inst, seg_a, seg_b, m_a, m_b, prev, first_step, s, s_next)
         # FREE, certified: a step proven free needs no search (not even of an interior
         # minimum of the gap); one that is not proven and shows no candidate is walked.
         proven = 0
         threshold = 0.0
-        if sc.certified != 0 and sc.free != 0:
+        if sc.certified != 0 and sc.free != 0 and short[0] < 0.0:
             if first_step != 0:
                 threshold = -sc.eps_1
             proven = step_proven(prev.f1, prev.d1, gap_curvature(sc, prev), nxt.f1, nxt.d1, gap_curvature(sc, nxt),
                                  sc.bound_1, threshold, nxt.tau - prev.tau)
-        if first_step != 0 and not (sc.certified != 0 and s == 0.0):
+        if first_step != 0 and not (sc.certified != 0 and s == 0.0) and short[0] < 0.0:
             st.closed_forms += 1 + sc.free  # next_point's closed form
-        found = Vec3(NO_ROOT, END_NONE, 0.0)
+        found = no_crossing()
         if proven == 0:
             found = locate_event(sc, inst, seg_a, seg_b, prev, nxt, first_step)
-            if found[0] == NO_ROOT and sc.certified != 0 and sc.free != 0:
+            if found.time == NO_ROOT and sc.certified != 0 and sc.free != 0:
                 grazing = grazing_walk(sc, inst, seg_a, seg_b, prev, nxt, threshold)
-                found[2] += grazing[1]
-                if grazing[0] != NO_ROOT:
-                    found[0] = grazing[0]
-                    found[1] = END_IMPACT
-            st.closed_forms += ti.cast(found[2], ti.i32)
-        root = found[0]
+                grazing.evaluations += found.evaluations
+                found = grazing
+                found.what = END_IMPACT
+            st.closed_forms += ti.cast(found.evaluations, ti.i32)
+        root = found.time
         if window != 0:
-            end = end_of_step(sc, inst, seg_a, nxt, root, phase_now)
+            end = end_of_step(sc, inst, seg_a, nxt, found, phase_now)
             st.closed_forms += ti.cast(track_extremes(sc, inst, seg_a, seg_b, prev, end, extremes, i), ti.i32)
-            if root != NO_ROOT:
+            if root != NO_ROOT and not states_reusable(found, inst.h):
                 st.closed_forms += 1  # end_of_step's closed form
             if sc.free == 0:
                 accumulate_stick(sc, st, inst, prev, end, consts, i, accumulators, st.j - inst.first_period)
             prev.ja = end.ja
         if root != NO_ROOT:
             tau_end = root
-            what = ti.cast(found[1], ti.i32)
+            what = found.what
+            event = found
             break
         if k >= inst.n_steps:
             if sc.certified != 0 and not (first_step != 0 and s != 0.0):
@@ -641,20 +668,31 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
             st.y2 = st.y1
         st.s = inst.T
     else:
-        end_segment(st, inst, seg_a, seg_b, what, tau_end)
-        st.closed_forms += 1 + sc.free
+        end_segment(st, inst, seg_a, seg_b, what, tau_end, event)
+        if not states_reusable(event, inst.h):
+            st.closed_forms += 1 + sc.free
     return what
 
 
 @ti.func
 def end_segment(st: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, what: ti.i32,
-                tau_end: ti.f64):
-    """Re-anchor: the exact state at the end of the segment (contact: equal positions)."""
-    end_a = segment_state(seg_a, tau_end)
+                tau_end: ti.f64, event: ti.template()):
+    """Re-anchor: the exact state at the end of the segment (contact: equal positions), from
+    the event's root finder states where :func:`states_reusable` (no closed form)."""
+    reuse = states_reusable(event, inst.h)
+    end_a = Vec3(0.0, 0.0, 0.0)
+    if reuse:
+        end_a = state_at(seg_a, event, 0)
+    else:
+        end_a = segment_state(seg_a, tau_end)
     st.x1 = end_a[0]
     st.y1 = end_a[1]
     if st.mode == FREE:
-        end_b = segment_state(seg_b, tau_end)
+        end_b = Vec3(0.0, 0.0, 0.0)
+        if reuse:
+            end_b = state_at(seg_b, event, 1)
+        else:
+            end_b = segment_state(seg_b, tau_end)
         st.x2 = end_b[0]
         st.y2 = end_b[1]
         if what == END_IMPACT:

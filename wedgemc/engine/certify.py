@@ -183,3 +183,32 @@ def sign_kept_level(F0: ti.f64, F1: ti.f64, F2: ti.f64, M: ti.f64, h: ti.f64, to
     elif F0 < 0.0:
         level = jump_level(-F0, -F1, -F2, M, 0.0, h, top)
     return level
+
+
+@ti.func
+def flight_end_bracket(F1: ti.f64, F2: ti.f64, M: ti.f64, width: ti.f64) -> ti.types.vector(3, ti.f64):
+    """A gap that leaves contact (``F(0) = 0``) rising (``F1 > 0``) and curving down (``F2 < 0``),
+    with ``|F'''| <= M``: ``(s, U, D)`` such that the gap's first crossing is its only one in
+    ``(0, s]``, ``s < width``, ``F(s) <= U < 0`` and ``F'(s) <= D < 0``; ``s = -1`` where the
+    bound cannot prove it (a flight that outlasts ``width``, or too strong a third derivative).
+
+    The proof: ``F >= L(t) = F1 t + F2 t^2/2 - M t^3/6 > 0`` before ``L``'s first root, the slope
+    ``F' <= F1 + F2 t + M t^2/2 < 0`` (convex: checked at both ends) from just before that
+    root to ``s``, and ``F(s) <= F1 s + F2 s^2/2 + M s^3/6 < 0`` just beyond the upper bound's
+    first root. So a flight shorter than a detection step needs no grid value at all.
+    """
+    result = ti.Vector([-1.0, 0.0, 0.0])
+    if F1 > 0.0 and F2 < 0.0 and M >= 0.0:
+        rising = 2.0 * F1 / (-0.5 * F2 + ti.sqrt(0.25 * F2 * F2 + 2.0 * M * F1 / 3.0))  # L's first root
+        disc = 0.25 * F2 * F2 - 2.0 * M * F1 / 3.0
+        if disc > 0.0:
+            falling = 2.0 * F1 / (-0.5 * F2 + ti.sqrt(disc))  # the upper bound's first root
+            lo = rising * (1.0 - 1e-6)
+            hi = falling * (1.0 + 1e-6)
+            floor_lo = lo * (F1 + lo * (0.5 * F2 - lo * M / 6.0))
+            ceiling_hi = hi * (F1 + hi * (0.5 * F2 + hi * M / 6.0))
+            slope_lo = F1 + lo * (F2 + 0.5 * M * lo)
+            slope_hi = F1 + hi * (F2 + 0.5 * M * hi)
+            if hi < width and floor_lo > 0.0 and ceiling_hi < 0.0 and slope_lo < 0.0 and slope_hi < 0.0:
+                result = ti.Vector([hi, ceiling_hi, slope_hi])
+    return result

@@ -148,9 +148,18 @@ def event_function(kind: ti.i32, seg_a: Segment, seg_b: Segment, direction: ti.f
     ``seg_a`` is the bolster (FREE) or the joined bodies (STICK); ``seg_b`` the wedges.
     """
     sa = segment_state(seg_a, tau)
-    out = Vec3(0.0, 0.0, 0.0)
+    sb = Vec3(0.0, 0.0, 0.0)
     if kind == KIND_GAP:
         sb = segment_state(seg_b, tau)
+    return event_of_states(kind, seg_a, sa, sb, direction, gx, gy, g0, gq, tau)
+
+
+@ti.func
+def event_of_states(kind: ti.i32, seg_a: Segment, sa: Vec3, sb: Vec3, direction: ti.f64,
+                    gx: ti.f64, gy: ti.f64, g0: ti.f64, gq: ti.f64, tau: ti.f64) -> Vec3:
+    """:func:`event_function` from the states ``sa`` (and ``sb``, the gap only) at ``tau``."""
+    out = Vec3(0.0, 0.0, 0.0)
+    if kind == KIND_GAP:
         out = sa - sb
     elif kind == KIND_SPEED:
         out = direction * Vec3(sa[1], sa[2], jerk(seg_a, tau, sa[1], sa[2]))
