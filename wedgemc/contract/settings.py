@@ -54,8 +54,9 @@ class IntegrateSettings:
     detection
         How events are searched between two of them: ``"certified"`` (the default:
         stretches proven free of events by a derivative bound are jumped, and steps the
-        bound cannot prove are walked, which also finds grazing impacts inside one step;
-        README, *Certified event detection*) or ``"grid"`` (every detection step is scanned
+        bound cannot prove are walked, which also finds grazing impacts, zero velocities
+        and separations inside one step; README, *Certified event detection*) or
+        ``"grid"`` (every detection step is scanned
         by the end values and slopes alone). Both engines honour both.
     """
 

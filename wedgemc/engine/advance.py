@@ -42,6 +42,7 @@ Vec3 = ti.types.vector(3, ti.f64)
 GRAZING_TRIALS = 64
 GRAZING_FLOOR = 2.0 ** -20
 Vec2 = ti.types.vector(2, ti.f64)
+Vec2i = ti.types.vector(2, ti.i32)
 Vec4 = ti.types.vector(4, ti.f64)
 
 
@@ -228,8 +229,16 @@ def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Prop
         else:
             aa = accel(sc.c, sc.k, sc.b, sc.q, pa[0], pa[1], rot[0])
             f = event_values(sc, inst, pa[0], pa[1], aa, 0.0, 0.0, rot[0], rot[1])
-            if candidate(f[0], prev.d1, f[1]) or candidate(f[2], prev.d2, f[3]):
-                break
+            if sc.certified == 0:
+                if candidate(f[0], prev.d1, f[1]) or candidate(f[2], prev.d2, f[3]):
+                    break
+            else:
+                # Certified, as FREE: the bound decides for the speed and the hold; an
+                # unproven step goes to the general step (search or grazing walk).
+                point = ScanPoint(xa=pa[0], va=pa[1], cos=rot[0], sin=rot[1], f1=f[0], d1=f[1], f2=f[2], d2=f[3])
+                proofs = step_proofs(sc, inst, prev, point, inst.h, 0)  # (tau is not kept in the fast scan)
+                if proofs[0] == 0 or proofs[1] == 0:
+                    break
             prev.f1 = f[0]
             prev.d1 = f[1]
             prev.f2 = f[2]
@@ -250,21 +259,89 @@ def gap_curvature(sc: ti.template(), p: ti.template()) -> ti.f64:
 
 
 @ti.func
+def event_curvatures(sc: ti.template(), inst: ti.template(), p: ti.template()) -> Vec2:
+    """``(F1'', F2'')`` at a scan point: FREE the gap's ``z''`` (and 0); STICK the speed's
+    ``s j`` and the hold's ``-(gx a + gy j - gq Omega^2 cos)``."""
+    aa = accel(sc.c, sc.k, sc.b, sc.q, p.xa, p.va, p.cos)
+    out = Vec2(aa - accel(sc.c_b, sc.k_b, sc.b_b, sc.q_b, p.xb, p.vb, p.cos), 0.0)
+    if sc.free == 0:
+        ja = jerk_of(sc.c, sc.k, sc.q, inst.omega, p.sin, p.va, aa)
+        out = Vec2(sc.fdir * ja, -(inst.gx * aa + inst.gy * ja - inst.gq * inst.omega * inst.omega * p.cos))
+    return out
+
+
+@ti.func
+def step_proofs(sc: ti.template(), inst: ti.template(), prev: ti.template(), nxt: ti.template(), h: ti.f64,
+                first_step: ti.i32) -> Vec2i:
+    """Certified: whether the step ``(prev, nxt]`` of length ``h`` is proven free of a crossing of each event
+    function (:func:`wedgemc.engine.certify.step_proven`; FREE has one, its second entry is
+    1), each through its anchor threshold ``-eps`` in the segment's first step. One call
+    site of ``step_proven`` for both (compile time)."""
+    c_prev = event_curvatures(sc, inst, prev)
+    c_next = event_curvatures(sc, inst, nxt)
+    proven_1 = 0
+    proven_2 = 1
+    for which in range(2):
+        if which == 0 or sc.free == 0:
+            f0 = prev.f1
+            d0 = prev.d1
+            k0 = c_prev[0]
+            f1 = nxt.f1
+            d1 = nxt.d1
+            k1 = c_next[0]
+            bound = sc.bound_1
+            eps = sc.eps_1
+            if which == 1:
+                f0 = prev.f2
+                d0 = prev.d2
+                k0 = c_prev[1]
+                f1 = nxt.f2
+                d1 = nxt.d2
+                k1 = c_next[1]
+                bound = sc.bound_2
+                eps = sc.eps_2
+            threshold = 0.0
+            if first_step != 0:
+                threshold = -eps
+            proven = step_proven(f0, d0, k0, f1, d1, k1, bound, threshold, h)
+            if which == 0:
+                proven_1 = proven
+            else:
+                proven_2 = proven
+    return Vec2i(proven_1, proven_2)
+
+
+@ti.func
 def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
-                 nxt: ti.template(), threshold: ti.f64) -> Vec2:
-    """FREE, certified: ``(time, closed-form evaluations)`` of the first impact in a grid step whose end values show no candidate
-    but which the Taylor bound cannot prove free (a grazing dip of the gap that the grid
-    would step over); time NO_ROOT if none.
+                 nxt: ti.template(), which: ti.i32, threshold: ti.f64) -> Vec2:
+    """Certified: ``(time, closed-form evaluations)`` of the first downward crossing of event
+    function ``which`` (0: the gap in FREE, the speed in STICK; 1: the hold) in a grid step
+    that the Taylor bound cannot prove free and where the grid's search found none of it (a
+    grazing dip that the grid would step over); time NO_ROOT if none.
 
     Walks the step left to right: a stretch the bound proves is crossed (the trial width
     doubles), else the closed form at its end decides (a sign change or an interior
     minimum is located by :func:`first_downward_crossing`) or the width halves. Below
-    ``2^-MAX_HALVINGS`` of the step the end values decide, as on the grid.
+    ``GRAZING_FLOOR`` of the step the end values decide, as on the grid.
     """
-    a = prev.tau
+    kind = sc.kind_1
+    bound = sc.bound_1
     fa = prev.f1
     da = prev.d1
-    ca = gap_curvature(sc, prev)
+    f_end = nxt.f1
+    d_end = nxt.d1
+    curvatures = event_curvatures(sc, inst, prev)
+    ca = curvatures[0]
+    if which == 1:
+        kind = KIND_HOLD
+        bound = sc.bound_2
+        fa = prev.f2
+        da = prev.d2
+        f_end = nxt.f2
+        d_end = nxt.d2
+        ca = curvatures[1]
+    per_evaluation = 1.0 + ti.cast(sc.free, ti.f64)  # closed forms of one event-function evaluation
+    a = prev.tau
     width = nxt.tau - prev.tau
     floor = width * GRAZING_FLOOR
     root = NO_ROOT
@@ -273,15 +350,15 @@ def grazing_walk(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: 
     while a < nxt.tau and n < GRAZING_TRIALS:
         n += 1
         b = ti.min(a + width, nxt.tau)
-        proven = provable_extent(fa, da, ca, sc.bound_1, threshold, b - a)
-        value = Vec3(nxt.f1, nxt.d1, 0.0)
+        proven = provable_extent(fa, da, ca, bound, threshold, b - a)
+        value = Vec3(f_end, d_end, 0.0)
         if b < nxt.tau:
-            value = event_function(KIND_GAP, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq, b)
-            closed_forms += 2.0
+            value = event_function(kind, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0, inst.gq, b)
+            closed_forms += per_evaluation
         if not proven and candidate(value[0], da, value[1]):
-            crossing = first_downward_crossing(KIND_GAP, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0,
+            crossing = first_downward_crossing(kind, seg_a, seg_b, sc.fdir, inst.gx, inst.gy, inst.g0,
                                                inst.gq, a, b, fa, value[0], da, value[1], threshold, 1)
-            closed_forms += 2.0 * crossing[1]
+            closed_forms += per_evaluation * crossing[1]
             root = crossing[0]
             if root != NO_ROOT:
                 break
@@ -537,6 +614,36 @@ def scan_of(st: ti.template(), consts: ti.types.ndarray(), i: ti.i32) -> Scan:
 
 
 @ti.func
+def walk_unproven(sc: ti.template(), inst: ti.template(), seg_a: Segment, seg_b: Segment, prev: ti.template(),
+                  nxt: ti.template(), first_step: ti.i32, proofs: Vec2i, found: Vec3) -> Vec3:
+    """Certified: ``found`` (:func:`locate_event`'s answer) with the grazing walk's crossings of
+    each event function that the step does not prove free and whose own crossing the grid
+    search did not find; the earliest event wins, separation a tie (as in locate_event).
+    One call site of :func:`grazing_walk` for both functions (compile time)."""
+    for which in range(2):
+        own = END_IMPACT
+        if sc.free == 0:
+            own = END_ZERO_VELOCITY
+        unproven = proofs[0] == 0
+        eps = sc.eps_1
+        if which == 1:
+            own = END_SEPARATION
+            unproven = proofs[1] == 0
+            eps = sc.eps_2
+        if unproven and ti.cast(found[1], ti.i32) != own:
+            threshold = 0.0
+            if first_step != 0:
+                threshold = -eps
+            grazing = grazing_walk(sc, inst, seg_a, seg_b, prev, nxt, which, threshold)
+            found[2] += grazing[1]
+            hit = grazing[0]
+            if hit != NO_ROOT and (found[0] == NO_ROOT or hit < found[0] or (which == 1 and hit == found[0])):
+                found[0] = hit
+                found[1] = own
+    return found
+
+
+@ti.func
 def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndarray(), i: ti.i32, window: ti.i32,
                    accumulators: ti.types.ndarray(), extremes: ti.types.ndarray()) -> ti.i32:
     """FREE or STICK: anchor the segment(s) at ``st.s``, scan the detection grid to the first
@@ -585,26 +692,19 @@ def advance_moving(st: ti.template(), inst: ti.template(), consts: ti.types.ndar
             k += 1
             continue
         nxt = next_point(sc, inst, seg_a, seg_b, m_a, m_b, prev, first_step, s, s_next)
-        # FREE, certified: a step proven free needs no search (not even of an interior
-        # minimum of the gap); one that is not proven and shows no candidate is walked.
-        proven = 0
-        threshold = 0.0
-        if sc.certified != 0 and sc.free != 0:
-            if first_step != 0:
-                threshold = -sc.eps_1
-            proven = step_proven(prev.f1, prev.d1, gap_curvature(sc, prev), nxt.f1, nxt.d1, gap_curvature(sc, nxt),
-                                 sc.bound_1, threshold, nxt.tau - prev.tau)
+        # Certified: a step proven free of every event function needs no search (not even of
+        # an interior minimum); an event function the step does not prove free and whose
+        # grid search found nothing is walked (a grazing dip inside the step).
+        proofs = Vec2i(0, 0)
+        if sc.certified != 0:
+            proofs = step_proofs(sc, inst, prev, nxt, nxt.tau - prev.tau, first_step)
         if first_step != 0 and not (sc.certified != 0 and s == 0.0):
             st.closed_forms += 1 + sc.free  # next_point's closed form
         found = Vec3(NO_ROOT, END_NONE, 0.0)
-        if proven == 0:
+        if proofs[0] == 0 or proofs[1] == 0:
             found = locate_event(sc, inst, seg_a, seg_b, prev, nxt, first_step)
-            if found[0] == NO_ROOT and sc.certified != 0 and sc.free != 0:
-                grazing = grazing_walk(sc, inst, seg_a, seg_b, prev, nxt, threshold)
-                found[2] += grazing[1]
-                if grazing[0] != NO_ROOT:
-                    found[0] = grazing[0]
-                    found[1] = END_IMPACT
+            if sc.certified != 0:
+                found = walk_unproven(sc, inst, seg_a, seg_b, prev, nxt, first_step, proofs, found)
             st.closed_forms += ti.cast(found[2], ti.i32)
         root = found[0]
         if window != 0:

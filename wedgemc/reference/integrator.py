@@ -32,7 +32,7 @@ from wedgemc.model.initial import InitialState, contact_tolerance
 from wedgemc.model.params import Parameters
 from wedgemc.model.segments import Segment
 from wedgemc.reference.certify import BOUND_MARGIN, first_crossing, step_proven
-from wedgemc.reference.event_functions import EvaluationCounter, GapFunction
+from wedgemc.reference.event_functions import EvaluationCounter, GapFunction, StickFunctions
 from wedgemc.reference.records import LABEL_PENDING, EventRecord, MappingRecord, Piece, ReferenceRun
 from wedgemc.reference.roots import (
     ROOT_RTOL, ROOT_XTOL, anchor_slope, first_downward_crossing, next_cosine_crossing,
@@ -514,8 +514,6 @@ class ReferenceIntegrator:
         dynamics = co.stick_dynamics(direction)
         joined = Segment(*dynamics, omega, phase0, self.x1, self.y1)
         taus = np.concatenate(([0.0], self.grid_after(s_anchor) - s_anchor))
-        # STICK events are the grid's under both detections (certified detection only jumps
-        # the kernel's proven stretches there; README, *Certified event detection*).
         event, tau_end = self.grid_stick_event(joined, dynamics, phase0, direction, taus)
         if self.in_window and not self.closing:
             self.track_extremes(joined.state, dynamics, phase0, taus, tau_end)
@@ -537,7 +535,15 @@ class ReferenceIntegrator:
 
     def grid_stick_event(self, joined: Segment, dynamics, phase0: float, direction: int,
                          taus: np.ndarray) -> tuple[EventKind | None, float]:
-        """Next STICK event and its local time by the detection-grid scan (``None``, ``taus[-1]`` if none)."""
+        """Next STICK event and its local time (``None``, ``taus[-1]`` if none).
+
+        By the detection-grid scan; with certified detection the grid's rule on every step
+        that the Taylor bound does not prove free of both event functions, and the certified
+        walk (:func:`~wedgemc.reference.certify.first_crossing`) for each function the step
+        does not prove free and whose crossing the grid's rule did not find: it finds a
+        grazing dip of the speed or of the hold inside one step (README, *Certified event
+        detection*). The earliest event wins, separation a tie.
+        """
         co, omega, counter = self.co, self.omega, self.evaluations
         xs, vs, accs = joined.states(taus)
         gx, gy, g0, gq = co.separation
@@ -548,10 +554,12 @@ class ReferenceIntegrator:
         speed, speed_rate = direction * vs, direction * accs
         hold = -(gx * xs + gy * vs + g0 + gq * cos_phases)
         hold_rate = -(gx * vs + gy * accs - gq * omega * sin_phases)
-        jerk0 = -dynamics.Q * omega * sin_phases[0] - dynamics.c * accs[0] - dynamics.k * vs[0]
-        speed_rate[0] = anchor_slope(speed_rate[0], direction * jerk0, self.eps_g)
-        hold_rate[0] = anchor_slope(hold_rate[0], -(gx * accs[0] + gy * jerk0 - gq * omega ** 2 * cos_phases[0]),
-                                    self.eps_j)
+        jerks = -dynamics.Q * omega * sin_phases - dynamics.c * accs - dynamics.k * vs
+        speed_curvature = direction * jerks
+        hold_curvature = -(gx * accs + gy * jerks - gq * omega ** 2 * cos_phases)
+        raw_speed_rate0 = float(speed_rate[0])
+        speed_rate[0] = anchor_slope(speed_rate[0], speed_curvature[0], self.eps_g)
+        hold_rate[0] = anchor_slope(hold_rate[0], hold_curvature[0], self.eps_j)
 
         def speed_fn(tau: float) -> float:
             counter.count += 1
@@ -571,16 +579,61 @@ class ReferenceIntegrator:
             _, v, a = joined.state(tau)
             return -(gx * v + gy * a - gq * omega * math.sin(phase0 + omega * tau))
 
-        for k in np.union1d(candidate_steps(speed, speed_rate), candidate_steps(hold, hold_rate)):
+        def grid_step(k: int) -> tuple[EventKind | None, float]:
+            """The grid's rule on step k: the earliest event, separation a tie."""
             stop = first_downward_crossing(speed_fn, speed_rate_fn, taus[k], taus[k + 1], speed[k],
                                            speed[k + 1], speed_rate[k], speed_rate[k + 1], -self.eps_v, k == 0)
             part = first_downward_crossing(hold_fn, hold_rate_fn, taus[k], taus[k + 1], hold[k], hold[k + 1],
                                            hold_rate[k], hold_rate[k + 1], -self.eps_g, k == 0)
-            if stop is not None or part is not None:
-                counter.count += k + 1  # a sequential scan stops at the step of the event
-                if part is not None and (stop is None or part <= stop):
-                    return EventKind.SEPARATION, part
+            if part is not None and (stop is None or part <= stop):
+                return EventKind.SEPARATION, part
+            if stop is not None:
                 return EventKind.ZERO_VELOCITY, stop
+            return None, math.inf
+
+        candidates = np.union1d(candidate_steps(speed, speed_rate), candidate_steps(hold, hold_rate))
+        if not self.certified:
+            for k in candidates:
+                event, hit = grid_step(int(k))
+                if event is not None:
+                    counter.count += k + 1  # a sequential scan stops at the step of the event
+                    return event, hit
+            counter.count += len(taus) - 1
+            return None, taus[-1]
+
+        functions = StickFunctions(joined, dynamics, direction, co.separation, phase0, counter)
+        # (values, slopes, curvatures, bound, anchor eps, evaluate, bound, envelope, raw first slope, own event)
+        scans = ((speed, speed_rate, speed_curvature, functions.bound_speed(0.0, float(taus[-1])), self.eps_v,
+                  functions.evaluate_speed, functions.bound_speed, functions.envelope_speed, raw_speed_rate0,
+                  EventKind.ZERO_VELOCITY),
+                 (hold, hold_rate, hold_curvature, functions.bound_hold(0.0, float(taus[-1])), self.eps_g,
+                  functions.evaluate_hold, functions.bound_hold, functions.envelope_hold,
+                  -(gx * vs[0] + gy * accs[0] - gq * omega * sin_phases[0]), EventKind.SEPARATION))
+        candidate_set = set(int(k) for k in candidates)
+        for k in range(len(taus) - 1):
+            lo, hi = float(taus[k]), float(taus[k + 1])
+            proven = []
+            for values, slopes, curvatures, bound, eps, *_ in scans:
+                threshold = -eps if k == 0 else 0.0
+                proven.append(step_proven(values[k], slopes[k], curvatures[k], values[k + 1], slopes[k + 1],
+                                          curvatures[k + 1], bound * (1.0 + BOUND_MARGIN), threshold, hi - lo))
+            if all(proven):
+                continue  # no search needed, not even of an interior minimum
+            event, hit = grid_step(k) if k in candidate_set else (None, math.inf)
+            for done, (values, slopes, curvatures, _, eps, evaluate, bound_fn, envelope, raw_slope0,
+                       own) in zip(proven, scans):
+                if done or event == own:
+                    continue
+                # Not proven and this function's crossing not found by the grid's rule: the walk decides.
+                threshold = -eps if k == 0 else 0.0
+                raw_slope = raw_slope0 if k == 0 else slopes[k]
+                walked = first_crossing(evaluate, bound_fn, envelope, lo, hi, values[k], raw_slope, curvatures[k],
+                                        slopes[k], threshold, hi - lo)
+                if math.isfinite(walked) and (walked < hit or (own == EventKind.SEPARATION and walked == hit)):
+                    event, hit = own, walked
+            if event is not None:
+                counter.count += k + 1
+                return event, hit
         counter.count += len(taus) - 1
         return None, taus[-1]
 
