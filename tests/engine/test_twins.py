@@ -128,6 +128,22 @@ def _kernel_crossings(twins, rows):
     return out
 
 
+def test_reused_states_keep_the_acceleration(twins):
+    """Found by hypothesis: a stiff oscillator (k = 299) whose velocity's root the last Halley
+    step moved by ~1e-7; a Taylor step of the acceleration to first order only missed the
+    closed form by 1.2e-12 of its scale (the states handed on now carry the snap and crackle)."""
+    a = [0.0, 299.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0]
+    b = [0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    value, slope = event_function(a, b, KIND_SPEED, 1.0)
+    lo, hi = 0.34375, 0.3664603742715803
+    row = (a, b, KIND_SPEED, [lo, hi, value(lo), value(hi), slope(lo), slope(hi), 0.0, 0.0, 1.0])
+    got, _, *state = _kernel_crossings(twins, [row])[0]
+    assert abs(got - 2.0 * math.pi / math.sqrt(299.0)) <= 1e-12
+    exact = Segment(*a).state(got)
+    for g, e, tol in zip(state, exact, scales(*a[:5], a[6], a[7], got)):
+        assert abs(g - e) <= 1e-12 * tol, (state, exact)
+
+
 @pytest.mark.parametrize("flight", [2e-5, 1e-4, 1e-3])
 def test_a_short_flight_costs_two_evaluations(twins, flight):
     """The last flights of a chatter sequence: the gap leaves zero at the anchor with a small

@@ -24,9 +24,10 @@ _NEWTON_DONE = 1e-9
 #: The same for a Halley step (error of order its cube).
 _HALLEY_DONE = 1e-6
 #: The closed-form states of a root finder's last evaluation stand for the root's when
-#: the two lie within this share of a detection step h: the third-order Taylor step from
-#: one to the other then errs by ``(omega |delta|)^4 / 24 < 1e-15`` relative, because the
-#: step resolves every mode (``omega h <= 2 pi / 16``). Farther off, the closed form is used.
+#: the two lie within this share of a detection step h: the Taylor steps from one to the
+#: other (:func:`state_at`) then err by at most ``(omega |delta|)^4 / 24 < 1e-15`` relative
+#: (the acceleration's; the velocity's and position's are smaller), because the step
+#: resolves every mode (``omega h <= 2 pi / 16``). Farther off, the closed form is used.
 REUSE_SHARE = 1e-3
 #: Newton steps on the Hermite cubic at most (no closed form involved; usually 2-3).
 HERMITE_ITERATIONS = 12
@@ -151,17 +152,25 @@ def evaluated(kind: ti.i32, seg_a: Segment, seg_b: Segment, direction: ti.f64, g
 @ti.func
 def state_at(seg: Segment, c: ti.template(), body: ti.i32) -> Vec3:
     """``(x, v, a)`` of body a (``body`` 0) or b at the crossing's time from the states of its
-    last evaluation, by the third-order Taylor step (the caller checks
-    :func:`states_reusable`)."""
+    last evaluation (the caller checks :func:`states_reusable`): Taylor steps of order 5, 4
+    and 3, the higher derivatives from the equation of motion (one cos/sin of the phase)."""
     s = Vec3(c.xa, c.va, c.aa)
     if body != 0:
         s = Vec3(c.xb, c.vb, c.ab)
     delta = c.time - c.at
     out = s
     if delta != 0.0:
-        j = -seg.Q * seg.om * ti.sin(seg.phase0 + seg.om * c.at) - seg.c * s[2] - seg.k * s[1]
-        out = Vec3(s[0] + delta * (s[1] + 0.5 * delta * (s[2] + delta / 3.0 * j)),
-                   s[1] + delta * (s[2] + 0.5 * delta * j), s[2] + delta * j)
+        om = seg.om
+        phase = seg.phase0 + om * c.at
+        sp = ti.sin(phase)
+        cp = ti.cos(phase)
+        j = -seg.Q * om * sp - seg.c * s[2] - seg.k * s[1]
+        snap = -seg.Q * om * om * cp - seg.c * j - seg.k * s[2]
+        crackle = seg.Q * om * om * om * sp - seg.c * snap - seg.k * j
+        out = Vec3(s[0] + delta * (s[1] + delta / 2.0 * (s[2] + delta / 3.0 * (j + delta / 4.0 * (
+                   snap + delta / 5.0 * crackle)))),
+                   s[1] + delta * (s[2] + delta / 2.0 * (j + delta / 3.0 * (snap + delta / 4.0 * crackle))),
+                   s[2] + delta * (j + delta / 2.0 * (snap + delta / 3.0 * crackle)))
     return out
 
 
