@@ -26,7 +26,7 @@ from wedgemc.engine.closed_form import (
     segment_state,
 )
 from wedgemc.engine.certify import (
-    bolster_bounds, flight_end_bracket, jump_level, provable_extent, segment_bound, sign_kept_level, step_proven,
+    bolster_bounds, flight_end_bracket, jump_level, quick_proven, provable_extent, segment_bound, sign_kept_level, step_proven,
 )
 from wedgemc.engine.events import (
     NO_ROOT, Crossing, find_root, first_downward_crossing, next_cosine_crossing, no_crossing, state_at,
@@ -236,11 +236,13 @@ def fast_scan(sc: ti.template(), inst: ti.template(), m_a: Propagator, m_b: Prop
                 if candidate(f[0], prev.d1, f[1]) or candidate(f[2], prev.d2, f[3]):
                     break
             else:
-                # Certified, as FREE: the bound decides for the speed and the hold; an
-                # unproven step goes to the general step (search or grazing walk).
-                point = ScanPoint(xa=pa[0], va=pa[1], cos=rot[0], sin=rot[1], f1=f[0], d1=f[1], f2=f[2], d2=f[3])
-                proofs = step_proofs(sc, inst, prev, point, inst.h, 0)  # (tau is not kept in the fast scan)
-                if proofs[0] == 0 or proofs[1] == 0:
+                # Certified: the step goes on only where the bound's cheap floor from the left
+                # end proves the speed and the hold free (a few flops, so the hot loop stays
+                # small); any other step goes to the general step, which proves it in full or
+                # searches and walks it.
+                curvatures = event_curvatures(sc, inst, prev)
+                if not (quick_proven(prev.f1, prev.d1, curvatures[0], sc.bound_1, 0.0, inst.h)
+                        and quick_proven(prev.f2, prev.d2, curvatures[1], sc.bound_2, 0.0, inst.h)):
                     break
             prev.f1 = f[0]
             prev.d1 = f[1]

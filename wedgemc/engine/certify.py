@@ -134,13 +134,23 @@ def provable_extent(F0: ti.f64, F1: ti.f64, F2: ti.f64, M: ti.f64, threshold: ti
 
 
 @ti.func
+def quick_proven(F0: ti.f64, D0: ti.f64, C0: ti.f64, M: ti.f64, threshold: ti.f64, h: ti.f64) -> ti.i32:
+    """A cheap sufficient test of :func:`provable_extent` over ``[0, h]``: ``L`` stays above
+    ``F0 - h (|F'| + h (|F''|/2 + h M/6))`` there, so where that floor clears the threshold
+    (a function far from zero for one step, the common case) no root or sqrt is needed."""
+    return F0 > threshold and F0 - h * (ti.abs(D0) + h * (0.5 * ti.abs(C0) + h * M / 6.0)) > threshold
+
+
+@ti.func
 def step_proven(F0: ti.f64, D0: ti.f64, C0: ti.f64, F1: ti.f64, D1: ti.f64, C1: ti.f64, M: ti.f64,
                 threshold: ti.f64, h: ti.f64) -> ti.i32:
     """Whether one step of length ``h`` is proven free of the event from the values, slopes
     and curvatures at both ends: the bound forward from the left end over the whole step, or
     forward over ``q h`` and backward from the right end (``G(u) = F(b - u)``) over the rest,
     for ``q`` = 1/4, 1/2, 3/4 (``reference.certify.step_proven``)."""
-    ok = provable_extent(F0, D0, C0, M, threshold, h)
+    ok = quick_proven(F0, D0, C0, M, threshold, h) or quick_proven(F1, -D1, C1, M, threshold, h)
+    if not ok:
+        ok = provable_extent(F0, D0, C0, M, threshold, h)
     for q in ti.static([0.5, 0.25, 0.75]):
         if not ok and provable_extent(F0, D0, C0, M, threshold, q * h):
             ok = provable_extent(F1, -D1, C1, M, threshold, (1.0 - q) * h)
